@@ -1,0 +1,1 @@
+"""ptoid identification and analysis on signal tables (no file I/O)."""

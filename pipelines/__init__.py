@@ -1,0 +1,1 @@
+"""ptoid pipelines: file formats, batch, replay, reports and the CLI."""

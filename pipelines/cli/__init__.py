@@ -1,0 +1,1 @@
+"""The ``ptoid`` command line."""

@@ -1,0 +1,66 @@
+"""Entry point of the ``ptoid`` command.
+
+Each sub-command lives in its own module of :mod:`pipelines.cli` and exposes
+``register(subparsers)``, which adds its parser and sets ``func`` to a handler
+``handler(args) -> int``. The handlers are thin: they parse, call the library and print or
+write. User errors (:class:`sim.errors.PtoidError`, ``FileNotFoundError``) are printed as one
+line without a traceback and give exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from sim.errors import PtoidError
+
+#: Sub-command modules, in the order ``ptoid --help`` lists them.
+COMMANDS: tuple[str, ...] = (
+    "demo",
+    "simulate",
+    "modal",
+    "fleet",
+    "sweep",
+    "fatigue",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``ptoid`` argument parser with every available sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="ptoid",
+        description="Torsional dynamics of tractor and machine p.t.o. drivelines.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"pipelines.cli.{name}")
+        except ModuleNotFoundError as exc:  # a command whose module is not written yet
+            if exc.name == f"pipelines.cli.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ptoid`` with the given arguments and return the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (PtoidError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"ptoid {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ptoid {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""ptoid simulation: the non-linear lumped driveline model (no file I/O)."""
