@@ -1,0 +1,420 @@
+"""Compiled (numba) hot loops: the turning-point gate fused with the rainflow stack.
+
+One pass over the samples detects turning points (exact values, plateaus, hysteresis gate)
+and pushes each confirmed turning point onto the rainflow stack, which closes cycles as they
+appear. All state lives in small arrays owned by the caller, so a signal fed in chunks runs
+through exactly the same arithmetic as the whole signal: the result cannot depend on the split.
+
+State layout (int64 array ``si`` and float64 array ``sf``) is given by the ``I_*`` and ``F_*``
+constants. ``sv``/``sidx``/``st`` are the stack (value in N·m, global sample index, time in s);
+for the ASTM method the points popped from the bottom of the stack stay below ``base``, so
+``sv[0:top]`` is always the residue sequence. Emitted cycles go to the ``o*`` output arrays:
+from/to value, from/to index, from/to time and kind (1: closed cycle, 0: residue pair).
+
+Methods: 0 records turning points only (the stack is never reduced), 1 is the ASTM E1049-85
+three-point method, 2 the four-point method (ISO 12110-2, DIN 45667).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+I_STARTED = 0  # 1 once the first sample of the segment has been seen
+I_DIR = 1  # 0 unknown, +1 rising (candidate is a maximum), -1 falling
+I_CAND = 2  # index of the candidate turning point
+I_RMAX = 3  # index of the running maximum while the direction is unknown
+I_RMIN = 4  # index of the running minimum while the direction is unknown
+I_START = 5  # index of the first sample of the segment
+I_BASE = 6  # bottom of the live stack (ASTM half-cycle pops move it up)
+I_TOP = 7  # one past the top of the stack
+I_NOUT = 8  # number of cycles emitted into the output arrays
+N_I = 9
+
+F_CAND = 0
+F_CAND_T = 1
+F_RMAX = 2
+F_RMAX_T = 3
+F_RMIN = 4
+F_RMIN_T = 5
+N_F = 6
+
+KIND_RESIDUE = 0
+KIND_CLOSED = 1
+KIND_REPEATED = 2
+
+
+@njit(cache=True)
+def scan(x, t, has_t, offset, h, method, si, sf, sv, sidx, st,
+         ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
+    """Feed finite samples ``x`` (global indices start at ``offset``) through the detector.
+
+    The state is held in locals inside the loop (written back at the end); the stack update
+    is the same code as :func:`_push`, inlined once for speed.
+    """
+    n = x.shape[0]
+    d = si[I_DIR]
+    started = si[I_STARTED]
+    i0 = si[I_START]
+    cand_v = sf[F_CAND]
+    cand_t = sf[F_CAND_T]
+    cand_i = si[I_CAND]
+    top = si[I_TOP]
+    base = si[I_BASE]
+    nout = si[I_NOUT]
+    for k in range(n):
+        xv = x[k]
+        gi = offset + k
+        tv = t[k] if has_t else 0.0
+        push = False
+        pv = 0.0
+        pi = 0
+        pt = 0.0
+        if d == 1:
+            if xv >= cand_v:  # ties move the turning point to the end of a plateau
+                cand_v = xv
+                cand_i = gi
+                cand_t = tv
+            elif cand_v - xv > h:
+                push = True
+                pv = cand_v
+                pi = cand_i
+                pt = cand_t
+                d = -1
+                cand_v = xv
+                cand_i = gi
+                cand_t = tv
+        elif d == -1:
+            if xv <= cand_v:
+                cand_v = xv
+                cand_i = gi
+                cand_t = tv
+            elif xv - cand_v > h:
+                push = True
+                pv = cand_v
+                pi = cand_i
+                pt = cand_t
+                d = 1
+                cand_v = xv
+                cand_i = gi
+                cand_t = tv
+        elif started == 0:
+            started = 1
+            i0 = gi
+            si[I_RMAX] = gi
+            si[I_RMIN] = gi
+            sf[F_RMAX] = xv
+            sf[F_RMIN] = xv
+            sf[F_RMAX_T] = tv
+            sf[F_RMIN_T] = tv
+            push = True
+            pv = xv
+            pi = gi
+            pt = tv
+        else:
+            if xv > sf[F_RMAX] or (xv == sf[F_RMAX] and si[I_RMAX] != i0):
+                sf[F_RMAX] = xv
+                si[I_RMAX] = gi
+                sf[F_RMAX_T] = tv
+            if xv < sf[F_RMIN] or (xv == sf[F_RMIN] and si[I_RMIN] != i0):
+                sf[F_RMIN] = xv
+                si[I_RMIN] = gi
+                sf[F_RMIN_T] = tv
+            if sf[F_RMAX] - sf[F_RMIN] > h:
+                if si[I_RMAX] == gi:  # rising now; the running minimum came first
+                    if si[I_RMIN] != i0:
+                        push = True
+                        pv = sf[F_RMIN]
+                        pi = si[I_RMIN]
+                        pt = sf[F_RMIN_T]
+                    d = 1
+                else:
+                    if si[I_RMAX] != i0:
+                        push = True
+                        pv = sf[F_RMAX]
+                        pi = si[I_RMAX]
+                        pt = sf[F_RMAX_T]
+                    d = -1
+                cand_v = xv
+                cand_i = gi
+                cand_t = tv
+        if not push:
+            continue
+        sv[top] = pv
+        sidx[top] = pi
+        st[top] = pt
+        top += 1
+        if method == 1:
+            while top - base >= 3:
+                x1 = sv[top - 3]
+                x2 = sv[top - 2]
+                big_x = abs(sv[top - 1] - x2)
+                big_y = abs(x2 - x1)
+                if big_x < big_y:
+                    break
+                if top - base == 3:
+                    a = base
+                    kind = 0
+                    base += 1
+                else:
+                    a = top - 3
+                    kind = 1
+                ofv[nout] = sv[a]
+                otv[nout] = sv[a + 1]
+                ofi[nout] = sidx[a]
+                oti[nout] = sidx[a + 1]
+                oft[nout] = st[a]
+                ott[nout] = st[a + 1]
+                okind[nout] = kind
+                nout += 1
+                if kind == 1:
+                    sv[top - 3] = sv[top - 1]
+                    sidx[top - 3] = sidx[top - 1]
+                    st[top - 3] = st[top - 1]
+                    top -= 2
+        elif method == 2:
+            while top >= 4:
+                b = sv[top - 3]
+                c = sv[top - 2]
+                inner = abs(c - b)
+                if inner <= abs(b - sv[top - 4]) and inner <= abs(sv[top - 1] - c):
+                    a = top - 3
+                    ofv[nout] = b
+                    otv[nout] = c
+                    ofi[nout] = sidx[a]
+                    oti[nout] = sidx[a + 1]
+                    oft[nout] = st[a]
+                    ott[nout] = st[a + 1]
+                    okind[nout] = 1
+                    nout += 1
+                    sv[top - 3] = sv[top - 1]
+                    sidx[top - 3] = sidx[top - 1]
+                    st[top - 3] = st[top - 1]
+                    top -= 2
+                else:
+                    break
+    si[I_DIR] = d
+    si[I_STARTED] = started
+    si[I_START] = i0
+    sf[F_CAND] = cand_v
+    sf[F_CAND_T] = cand_t
+    si[I_CAND] = cand_i
+    si[I_TOP] = top
+    si[I_BASE] = base
+    si[I_NOUT] = nout
+
+
+@njit(cache=True)
+def _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st,
+           ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
+    """Push ``m`` turning points onto the rainflow stack, emitting the cycles they close."""
+    top = si[I_TOP]
+    base = si[I_BASE]
+    nout = si[I_NOUT]
+    for j in range(m):
+        sv[top] = rv[j]
+        sidx[top] = ri[j]
+        if has_t:
+            st[top] = rt[j]
+        top += 1
+        if method == 1:
+            while top - base >= 3:
+                x2 = sv[top - 2]
+                if abs(sv[top - 1] - x2) < abs(x2 - sv[top - 3]):
+                    break
+                if top - base == 3:
+                    a = base
+                    base += 1
+                    okind[nout] = 0
+                else:
+                    a = top - 3
+                    okind[nout] = 1
+                ofv[nout] = sv[a]
+                otv[nout] = sv[a + 1]
+                ofi[nout] = sidx[a]
+                oti[nout] = sidx[a + 1]
+                if has_t:
+                    oft[nout] = st[a]
+                    ott[nout] = st[a + 1]
+                nout += 1
+                if a != base - 1:
+                    sv[top - 3] = sv[top - 1]
+                    sidx[top - 3] = sidx[top - 1]
+                    if has_t:
+                        st[top - 3] = st[top - 1]
+                    top -= 2
+        elif method == 2:
+            while top >= 4:
+                b = sv[top - 3]
+                c = sv[top - 2]
+                inner = abs(c - b)
+                if inner <= abs(b - sv[top - 4]) and inner <= abs(sv[top - 1] - c):
+                    a = top - 3
+                    ofv[nout] = b
+                    otv[nout] = c
+                    ofi[nout] = sidx[a]
+                    oti[nout] = sidx[a + 1]
+                    if has_t:
+                        oft[nout] = st[a]
+                        ott[nout] = st[a + 1]
+                    okind[nout] = 1
+                    nout += 1
+                    sv[top - 3] = sv[top - 1]
+                    sidx[top - 3] = sidx[top - 1]
+                    if has_t:
+                        st[top - 3] = st[top - 1]
+                    top -= 2
+                else:
+                    break
+    si[I_TOP] = top
+    si[I_BASE] = base
+    si[I_NOUT] = nout
+
+
+@njit(cache=True)
+def scan_exact(x, t, has_t, offset, method, si, sf, sv, sidx, st,
+               ofv, otv, ofi, oti, oft, ott, okind, rv, ri, rt):  # pragma: no cover
+    """Fast path of :func:`scan` for ``h == 0``, with identical results.
+
+    Phase 1 finds the turning points branch-free (a sample is a reversal when the last
+    non-zero slope before it and the slope after it have opposite signs; on a plateau the
+    reversal is its last sample); phase 2 runs the rainflow stack over them. The last sample
+    of a chunk stays pending (``F_CAND``) until the next sample or :func:`finish`.
+    ``rv``/``ri``/``rt`` are scratch buffers of at least ``len(x) + 1`` (``rt`` only with time).
+    """
+    n = x.shape[0]
+    m = 0
+    k0 = 0
+    d = si[I_DIR]
+    if si[I_STARTED] == 0:
+        si[I_STARTED] = 1
+        si[I_START] = offset
+        rv[0] = x[0]
+        ri[0] = offset
+        if has_t:
+            rt[0] = t[0]
+        m = 1
+        pv = x[0]
+        k0 = 1
+    else:
+        pv = sf[F_CAND]
+        diff = x[0] - pv
+        dk = (diff > 0) - (diff < 0)
+        if d * dk < 0:
+            rv[0] = pv
+            ri[0] = si[I_CAND]
+            if has_t:
+                rt[0] = sf[F_CAND_T]
+            m = 1
+        if dk != 0:
+            d = dk
+        pv = x[0]
+        k0 = 1
+    if has_t:
+        for k in range(k0, n):
+            xv = x[k]
+            diff = xv - pv
+            dk = (diff > 0) - (diff < 0)
+            rv[m] = pv
+            ri[m] = offset + k - 1
+            rt[m] = t[k - 1]
+            m += d * dk < 0
+            d = dk if dk != 0 else d
+            pv = xv
+    else:
+        for k in range(k0, n):
+            xv = x[k]
+            diff = xv - pv
+            dk = (diff > 0) - (diff < 0)
+            rv[m] = pv
+            ri[m] = offset + k - 1
+            m += d * dk < 0
+            d = dk if dk != 0 else d
+            pv = xv
+    si[I_DIR] = d
+    sf[F_CAND] = x[n - 1]
+    si[I_CAND] = offset + n - 1
+    if has_t:
+        sf[F_CAND_T] = t[n - 1]
+    _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st, ofv, otv, ofi, oti, oft, ott, okind)
+
+
+@njit(cache=True)
+def finish(method, has_t, si, sf, sv, sidx, st,
+           ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
+    """End the segment: push the last extreme and emit the live stack as residue pairs."""
+    if si[I_STARTED] == 1 and si[I_DIR] != 0:
+        rv = np.empty(1)
+        ri = np.empty(1, np.int64)
+        rt = np.empty(1)
+        rv[0] = sf[F_CAND]
+        ri[0] = si[I_CAND]
+        rt[0] = sf[F_CAND_T]
+        _stack(rv, ri, rt, 1, has_t, method, si, sv, sidx, st,
+               ofv, otv, ofi, oti, oft, ott, okind)
+    if method != 0:
+        nout = si[I_NOUT]
+        for a in range(si[I_BASE], si[I_TOP] - 1):
+            ofv[nout] = sv[a]
+            otv[nout] = sv[a + 1]
+            ofi[nout] = sidx[a]
+            oti[nout] = sidx[a + 1]
+            if has_t:
+                oft[nout] = st[a]
+                ott[nout] = st[a + 1]
+            okind[nout] = 0
+            nout += 1
+        si[I_NOUT] = nout
+
+
+@njit(cache=True)
+def range_pair_pass(v, keep):  # pragma: no cover
+    """One ASTM range-pair pass over turning points ``v``.
+
+    Counts Y as one cycle whenever X >= Y (no start-point rule) and removes its two points.
+    ``keep`` (bool, len(v)) is cleared for removed points. Returns the positions (into ``v``)
+    of the counted pairs as an (n, 2) array.
+    """
+    n = v.shape[0]
+    stack = np.empty(n, np.int64)
+    pairs = np.empty((n // 2 + 1, 2), np.int64)
+    top = 0
+    npairs = 0
+    for k in range(n):
+        if not keep[k]:
+            continue
+        stack[top] = k
+        top += 1
+        while top >= 3:
+            big_x = abs(v[stack[top - 1]] - v[stack[top - 2]])
+            big_y = abs(v[stack[top - 2]] - v[stack[top - 3]])
+            if big_x < big_y:
+                break
+            pairs[npairs, 0] = stack[top - 3]
+            pairs[npairs, 1] = stack[top - 2]
+            npairs += 1
+            keep[stack[top - 3]] = False
+            keep[stack[top - 2]] = False
+            stack[top - 3] = stack[top - 1]
+            top -= 2
+    return pairs[:npairs]
+
+
+_SCRATCH: list[np.ndarray] = [np.empty(0), np.empty(0, np.int64), np.empty(0)]
+
+
+def scratch(n: int, has_t: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Reusable staging buffers for :func:`scan_exact` (kernels hold the GIL, so one user)."""
+    if _SCRATCH[0].shape[0] < n + 1:
+        cap = max(n + 1, 2 * _SCRATCH[0].shape[0])
+        _SCRATCH[0] = np.empty(cap)
+        _SCRATCH[1] = np.empty(cap, np.int64)
+        _SCRATCH[2] = np.empty(0)
+    if has_t and _SCRATCH[2].shape[0] < n + 1:
+        _SCRATCH[2] = np.empty(_SCRATCH[0].shape[0])
+    return _SCRATCH[0], _SCRATCH[1], (_SCRATCH[2] if has_t else _SCRATCH[0][:1])
+
+
+def new_state() -> tuple[np.ndarray, np.ndarray]:
+    """Fresh detector state for a new segment."""
+    return np.zeros(N_I, np.int64), np.zeros(N_F, np.float64)
