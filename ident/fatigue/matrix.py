@@ -90,12 +90,12 @@ def range_histogram(cycles: Cycles, nbins: int | None = None, binsize: float | N
     r = cycles.range
     rmax = float(r.max()) if r.size else 0.0
     if nbins is not None:
-        e = np.linspace(0.0, rmax if rmax > 0 else 1.0, int(nbins) + 1)
+        e: np.ndarray = np.linspace(0.0, rmax if rmax > 0 else 1.0, int(nbins) + 1)
     elif binsize is not None:
         if binsize <= 0:
             raise ValueError(f"binsize must be > 0 N·m; got {binsize}")
         nb = max(1, int(np.ceil(rmax / binsize - 1e-9)))
-        e = np.arange(nb + 1) * float(binsize)
+        e = np.arange(nb + 1, dtype=np.float64) * np.float64(binsize)
     else:
         e = make_edges(r, edges)
     idx = bin_index(r, e, "range")
