@@ -105,9 +105,13 @@ class SNCurve:
         missing = {"quantity", "s_knee", "n_knee", "k1"} - set(d)
         if missing:
             raise ValueError(f"{source}: missing key(s) {sorted(missing)}")
+        def num(key: str) -> float | None:
+            return None if d.get(key) is None else float(d[key])
+
         try:
-            return cls(**{k: (float(v) if k not in ("quantity", "name") else v)
-                          for k, v in d.items()})
+            return cls(quantity=str(d["quantity"]), s_knee=float(d["s_knee"]),
+                       n_knee=float(d["n_knee"]), k1=float(d["k1"]), k2=num("k2"),
+                       s_cutoff=num("s_cutoff"), name=str(d.get("name", "")))
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{source}: {exc}") from None
 
