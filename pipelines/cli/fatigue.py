@@ -1,0 +1,234 @@
+"""``ptoid fatigue``: rainflow counts, DEL and damage of a shaft-torque channel.
+
+Usage::
+
+    ptoid fatigue INPUT [--signals MAP] [--channel torque] [--hysteresis H] [--m 3,5,8]
+                  [--neq N] [--method astm|fourpoint] [--residue half|full|repeated|discard]
+                  [--nan raise|split] [--sn CURVE.toml] --json out.json [--csv cycles.csv]
+                  [--plot F.png]
+
+INPUT is a ``.csv`` or ``.parquet`` table with a ``time`` column (s) and the torque channel
+(N·m). CAN/MCAP recordings (``.blf``, ``.asc``, ``.mf4``, ``.mcap``, ``--signals``) are read by
+``pipelines.io.read_signal_table`` once the ingestion layer (issue 3) exists; until then they
+get a clear error.
+
+S-N curve TOML (``--sn``)::
+
+    [sn_curve]
+    name = "PTO shaft, notched"   # optional label
+    quantity = "range"            # required: "range" or "amplitude" of the torque
+    s_knee = 1800.0               # required: torque at the knee, N·m
+    n_knee = 2.0e6                # required: cycles at the knee
+    k1 = 5.0                      # required: slope above the knee
+    k2 = 9.0                      # optional: slope below the knee (omit: = k1; inf: limit)
+    s_cutoff = 900.0              # optional: no damage below this torque, N·m
+
+    [damage]                      # optional table
+    miner = "haibach"             # optional: "original" | "elementary" | "haibach"
+    mean_stress = "goodman"       # optional: "goodman" | "gerber" | "swt"
+    ultimate = 12000.0            # ultimate torque, N·m (goodman, gerber)
+    symmetric = true              # optional: correct on |mean| (torsion)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ident import fatigue as F
+from sim.errors import PtoidError
+
+RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mdf", ".mcap")
+TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
+
+
+class FatigueInputError(PtoidError, ValueError):
+    """The input file, channel or S-N curve of ``ptoid fatigue`` is unusable."""
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``fatigue`` sub-command."""
+    p = subparsers.add_parser(
+        "fatigue", help="rainflow counts, DEL and damage of a torque channel",
+        description="Rainflow-count a shaft-torque channel (N·m) and write a JSON report.",
+    )
+    p.add_argument("input", metavar="INPUT", help="signals table (.csv/.parquet) or recording")
+    p.add_argument("--signals", metavar="MAP", help="signal map for CAN/MCAP recordings")
+    p.add_argument("--channel", default="torque", help="torque column, N·m (default: torque)")
+    p.add_argument("--hysteresis", type=float, default=0.0, metavar="H",
+                   help="hysteresis gate, N·m (default 0)")
+    p.add_argument("--m", default="3,5,8", metavar="M1,M2", help="Wöhler exponents for the DEL")
+    p.add_argument("--neq", type=float, default=None,
+                   help="equivalent cycle count for the DEL (default: duration in s, 1 Hz DEL)")
+    p.add_argument("--method", choices=("astm", "fourpoint"), default="astm")
+    p.add_argument("--residue", choices=("half", "full", "repeated", "discard"), default="half")
+    p.add_argument("--nan", choices=("raise", "split"), default="raise",
+                   help="NaN samples: error (default) or count the finite segments separately")
+    p.add_argument("--bins", type=int, default=32, help="bins of histogram and matrix")
+    p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve for Miner damage")
+    p.add_argument("--json", required=True, metavar="OUT.json", help="report file")
+    p.add_argument("--csv", metavar="CYCLES.csv", help="write one row per cycle")
+    p.add_argument("--plot", metavar="F.png", help="histogram, matrix and level crossings")
+    p.set_defaults(func=handler)
+
+
+def _fallback_reader(path: Path, signals: str | None = None) -> pd.DataFrame:
+    suffix = path.suffix.lower()
+    if suffix in RECORDING_SUFFIXES:
+        raise FatigueInputError(
+            f"reading {path.name} needs the ingestion layer (issue 3), not yet available; "
+            "export a CSV/Parquet table with time and torque columns"
+        )
+    if suffix not in TABLE_SUFFIXES:
+        raise FatigueInputError(
+            f"no read support for {path.name}: unknown format {suffix!r}; expected one of "
+            f"{', '.join(TABLE_SUFFIXES)}"
+        )
+    if signals is not None:
+        raise FatigueInputError(
+            "--signals maps CAN/MCAP recordings to channels; a table needs only --channel"
+        )
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    try:
+        if suffix == ".csv":
+            return pd.read_csv(path)
+        return pd.read_parquet(path)
+    except (ValueError, OSError, pd.errors.ParserError) as exc:
+        raise FatigueInputError(f"{path}: cannot read as {suffix[1:]}: {exc}") from None
+
+
+def read_table(path: Path, signals: str | None = None) -> pd.DataFrame:
+    """Read a signal table; uses ``pipelines.io.read_signal_table`` when it exists."""
+    try:
+        from pipelines.io import read_signal_table  # type: ignore[attr-defined]
+    except ImportError:
+        return _fallback_reader(path, signals)
+    return read_signal_table(path, signals=signals)  # type: ignore[no-any-return]
+
+
+def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    if name not in df.columns:
+        raise FatigueInputError(
+            f"{path.name}: no column {name!r}; columns are {list(df.columns)}; "
+            "choose one with --channel"
+        )
+    col = pd.to_numeric(df[name], errors="coerce")
+    bad = col.isna() & df[name].notna()
+    if bool(bad.any()):
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise FatigueInputError(
+            f"{path.name}: column {name!r} is not numeric: row {row} holds "
+            f"{df[name].iloc[row]!r}; torque must be numbers in N·m"
+        )
+    time = None
+    if "time" in df.columns:
+        time = pd.to_numeric(df["time"], errors="coerce").to_numpy(float)
+    return col.to_numpy(float), time
+
+
+def _load_curve(path: str) -> tuple[F.SNCurve, dict[str, Any]]:
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise FatigueInputError(f"{p}: invalid TOML: {exc}") from None
+    if "sn_curve" not in doc:
+        raise FatigueInputError(f"{p}: missing table [sn_curve] (see docs/fatigue.md)")
+    try:
+        curve = F.SNCurve.from_dict(doc["sn_curve"], source=f"{p} [sn_curve]")
+    except ValueError as exc:
+        raise FatigueInputError(str(exc)) from None
+    dmg = dict(doc.get("damage", {}))
+    unknown = set(dmg) - {"miner", "mean_stress", "ultimate", "symmetric"}
+    if unknown:
+        raise FatigueInputError(f"{p} [damage]: unknown key(s) {sorted(unknown)}")
+    return curve, dmg
+
+
+def _plot(path: str, cycles: F.Cycles, bins: int) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(13, 4))
+    FigureCanvasAgg(fig)
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    h = F.range_histogram(cycles, nbins=bins)
+    ax1.bar(h.edges[:-1], h.count, width=np.diff(h.edges), align="edge")
+    ax1.set(xlabel="torque range (N·m)", ylabel="cycles", title="Rainflow range histogram")
+    m = F.from_to_matrix(cycles, bins)
+    e = m.row_edges
+    im = ax2.pcolormesh(e, e, np.where(m.count > 0, m.count, np.nan).T, shading="flat")
+    fig.colorbar(im, ax=ax2, label="cycles")
+    ax2.set(xlabel="from (N·m)", ylabel="to (N·m)", title="From-to matrix")
+    lc = m.level_crossings()
+    ax3.semilogx(np.maximum(lc.count, 0.5), lc.level, drawstyle="steps-mid")
+    ax3.set(xlabel="crossings (mean up/down)", ylabel="torque level (N·m)",
+            title="Level crossings")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def handler(args: argparse.Namespace) -> int:
+    """Run ``ptoid fatigue``; returns the exit code."""
+    path = Path(args.input)
+    try:
+        ms = [float(v) for v in str(args.m).split(",") if v.strip()]
+    except ValueError:
+        raise FatigueInputError(
+            f"--m must be comma-separated numbers, e.g. 3,5,8; got {args.m!r}"
+        ) from None
+    curve, dmg = _load_curve(args.sn) if args.sn else (None, {})
+    df = read_table(path, args.signals)
+    torque, time = _channel(df, args.channel, path)
+    if torque.size == 0:
+        raise FatigueInputError(f"{path.name}: channel {args.channel!r} has no samples")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", F.FatigueWarning)
+            cycles = F.rainflow(torque, time, method=args.method, residue=args.residue,
+                                hysteresis=args.hysteresis, nan_policy=args.nan)
+    except F.FatigueWarning as w:
+        raise FatigueInputError(
+            f"{path.name}: channel {args.channel!r}: {w}; check --channel"
+        ) from None
+    except F.SignalError as exc:
+        raise FatigueInputError(f"{path.name}: channel {args.channel!r}: {exc}") from None
+    duration = float(time[-1] - time[0]) if time is not None and time.size > 1 else None
+    neq = args.neq if args.neq is not None else (duration if duration else float(torque.size))
+    dels = np.atleast_1d(F.damage_equivalent_load(cycles, ms, neq))
+    report: dict[str, Any] = {
+        "input": str(path), "channel": args.channel, "unit": "N*m",
+        "n_samples": int(torque.size), "duration_s": duration,
+        "method": args.method, "residue_policy": args.residue,
+        "hysteresis_Nm": args.hysteresis, "nan_policy": args.nan,
+        "n_cycle_records": len(cycles), "total_count": cycles.total_count,
+        "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
+        "del": {"n_eq": neq, "ranges": True,
+                "values_Nm": {f"m={m:g}": float(v) for m, v in zip(ms, dels, strict=True)}},
+        "residue": cycles.residue.to_dict() if cycles.residue is not None else None,
+        "range_histogram": F.range_histogram(cycles, nbins=args.bins).to_dict(),
+    }
+    if curve is not None:
+        try:
+            d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
+                               mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),
+                               symmetric=bool(dmg.get("symmetric", False)))
+        except ValueError as exc:
+            raise FatigueInputError(f"{args.sn}: {exc}") from None
+        report["damage"] = d.to_dict()
+    Path(args.json).write_text(json.dumps(report, indent=2))
+    if args.csv:
+        cycles.to_frame().to_csv(args.csv, index=False)
+    if args.plot:
+        _plot(args.plot, cycles, args.bins)
+    dtxt = ", ".join(f"m={m:g}: {v:.4g} N·m" for m, v in zip(ms, dels, strict=True))
+    print(f"{path.name}: {cycles.total_count:g} cycles, DEL (n_eq={neq:g}) {dtxt}")
+    return 0
