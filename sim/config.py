@@ -58,6 +58,8 @@ ANGLE: dict[str, float] = {"": 1.0, "_deg": DEG}
 SPEED: dict[str, float] = {"": 1.0, "_rpm": RPM}
 TORQUE: dict[str, float] = {"": 1.0, "_kNm": 1e3}
 PLAIN: dict[str, float] = {"": 1.0}
+#: unit shown in messages for a value given with a suffix
+_SUFFIX_UNIT = {"_deg": "deg", "_rpm": "rev/min", "_kNm": "kN·m"}
 _UNIT = {id(ANGLE): "rad", id(SPEED): "rad/s", id(TORQUE): "N·m"}
 
 #: elements a shaft table may hold (sub-tables of ``[[shaft]]``)
@@ -94,7 +96,7 @@ class _Table:
 
     def __init__(self, data: object, path: str, source: str,
                  keys: Mapping[str, Mapping[str, float]], what: str,
-                 hint: str = ""):
+                 elements: Iterable[str] = ()):
         if not isinstance(data, Mapping):
             raise ConfigError(f"expected a table ({what}), found {_typename(data)}",
                               field=path, source=source)
@@ -106,9 +108,13 @@ class _Table:
             if key not in known:
                 close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
                 maybe = f" (did you mean {close[0]!r}?)" if close else ""
-                raise ConfigError(
-                    f"unknown key {key!r} in {what}{maybe}; known keys: "
-                    f"{', '.join(known)}{hint}", field=self._at(str(key)), source=source)
+                elems = list(elements)
+                plain = [k for k in known if k not in elems]
+                listing = (f"known elements: {', '.join(elems)}; other keys: "
+                           if elems else "known keys: ") + ", ".join(plain)
+                kind = "element or key" if elems else "key"
+                raise ConfigError(f"unknown {kind} {key!r} in {what}{maybe}; {listing}",
+                                  field=self._at(str(key)), source=source)
 
     def _at(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -141,6 +147,7 @@ class _Table:
                                  base)
             return default
         key, value, factor = picked
+        unit = _SUFFIX_UNIT.get(key[len(base):], unit)
         return factor * _as_number(value, self, key, unit, check, allow_inf)
 
     def integer(self, key: str, *, default: int | None = None, minimum: int | None = None
@@ -179,6 +186,7 @@ class _Table:
         if picked is None:
             return None
         key, value, factor = picked
+        unit = _SUFFIX_UNIT.get(key[len(base):], unit)
         if not isinstance(value, list):
             raise self.error(f"expected an array of numbers, found {_typename(value)}", key)
         return [factor * _as_number(v, self, f"{key}[{i}]", unit, check, False)
@@ -327,8 +335,7 @@ def _element(kind: str, raw: object, path: str, source: str) -> Element | Hookes
 
 def _shaft(raw: object, j: int, source: str) -> Shaft:
     path = f"shaft[{j}]"
-    t = _Table(raw, path, source, SHAFT_KEYS, "a [[shaft]] table",
-               hint=f" (elements: {', '.join(ELEMENTS)})")
+    t = _Table(raw, path, source, SHAFT_KEYS, "a [[shaft]] table", elements=ELEMENTS)
     name = _name(t, "shaft")
     form = t.string("form", default="physical", choices=("physical", "paper"))
     ratio = t.number("ratio", unit="speed ratio of the element values", default=1.0,
@@ -440,7 +447,7 @@ def driveline_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Driv
         missing = "missing shaft" if len(shafts) < len(inertias) - 1 else "too many shafts"
         raise ConfigError(
             f"{missing}: a chain of {len(inertias)} inertias needs {len(inertias) - 1} "
-            f"[[shaft]] tables (shaft j joins inertia j and j+1), found {len(shafts)}",
+            f"[[shaft]] table(s) (shaft j joins inertia j and j+1), found {len(shafts)}",
             field=f"shaft[{len(shafts)}]" if len(shafts) < len(inertias) - 1 else
             f"shaft[{len(inertias) - 1}]", source=source)
     for kind, names in (("inertia", [i.name for i in inertias]),
