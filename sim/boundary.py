@@ -29,7 +29,7 @@ import pandas as pd
 from sim.driveline import Driveline
 from sim.elements import Form, Overrun
 from sim.errors import ConfigError
-from sim.excitation import Constant, Harmonic
+from sim.excitation import Constant, Excitation, Harmonic
 from sim.modal import TwoInertia
 
 Criterion = Literal["twist", "torque"]
@@ -255,7 +255,7 @@ def confirm_boundary(
         fs = rate if rate is not None else max(1000.0, 400.0 * f)
         res = {}
         for label, amp in (("inside", tc * (1 - margin)), ("outside", tc * (1 + margin))):
-            exc = [Constant(mean_torque, role="drive"),
+            exc: list[Excitation] = [Constant(mean_torque, role="drive"),
                    Harmonic(mean_torque, amp, float(f), role="load")]
             frame = simulate(replace(dl), exc, settle + window, rate=fs).frame
             late = frame["time"] >= settle
