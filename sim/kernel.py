@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 # flags of a shaft (column 0 of the shaft parameter array)
 F_BACKLASH = 1
@@ -463,14 +463,3 @@ def integrate(x: np.ndarray, off: np.ndarray, mode: np.ndarray, inertia: np.ndar
                                                   x[ib + j], off[j], mode[j])
                         if mode[j] * sd <= 0.0 or ct == 0.0:
                             mode[j] = 0.0
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def integrate_many(x0: np.ndarray, off0: np.ndarray, mode0: np.ndarray, inertia: np.ndarray,
-                   sp: np.ndarray, srcs: np.ndarray, tab: np.ndarray, presc: np.ndarray,
-                   ptab: np.ndarray, h: np.ndarray, n_steps: np.ndarray, decim: np.ndarray,
-                   outs: np.ndarray, nrec: np.ndarray) -> None:
-    """Run independent integrations in parallel (one per row of ``x0`` and ``srcs``)."""
-    for r in prange(x0.shape[0]):
-        integrate(x0[r], off0[r], mode0[r], inertia, sp, srcs[r], tab, presc, ptab, 0.0,
-                  h[r], n_steps[r], decim[r], outs[r, : nrec[r]])
