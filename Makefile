@@ -25,7 +25,7 @@ lint: $(STAMP)
 	$(BIN)/mypy sim ident pipelines
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run_all.py
+	for f in benchmarks/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
 
 figures: $(STAMP)
 	$(BIN)/python examples/crolla1978.py --out docs/figures

@@ -12,6 +12,7 @@ The sources are encoded into plain arrays (:func:`encode`) for the compiled inte
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -209,8 +210,7 @@ def _uniform(t: np.ndarray, field: str) -> tuple[float, float]:
     return float(t[0]), float(dt.mean())
 
 
-def encode(d: Driveline, excitation: list[Excitation] | tuple[Excitation, ...],
-           duration: float) -> Encoded:
+def encode(d: Driveline, excitation: Sequence[Excitation], duration: float) -> Encoded:
     """Encode excitation for the kernel, checking targets and series coverage.
 
     Parameters

@@ -24,7 +24,7 @@ import pandas as pd
 from sim import kernel as kn
 from sim.driveline import Driveline
 from sim.errors import ConfigError
-from sim.excitation import Constant, Harmonic, encode
+from sim.excitation import Constant, Excitation, Harmonic, encode
 from sim.modal_basic import linear_natural
 from sim.model import CompiledModel, compile_model, fastest_rate
 from sim.simulate import ACCURACY_LIMIT, State, static_state
@@ -142,13 +142,15 @@ def _run_sequence(cm: CompiledModel, driveline: Driveline, freqs: np.ndarray,
     j = driveline.measured_shaft
     sign = driveline.shaft_sign(j)
     i_out = j + 1 if sign > 0 else j
-    base = [Constant(mean_torque, "drive"), Harmonic(mean_torque, amplitude, float(freqs[0]))]
+    base: list[Excitation] = [Constant(mean_torque, "drive"),
+                              Harmonic(mean_torque, amplitude, float(freqs[0]))]
     st: State = static_state(driveline, base, cm)
     st0 = st.copy()
     rows = []
     ncol = kn.n_output_columns(n)
     for f in freqs:
-        exc = [Constant(mean_torque, "drive"), Harmonic(mean_torque, amplitude, float(f))]
+        exc: list[Excitation] = [Constant(mean_torque, "drive"),
+                                 Harmonic(mean_torque, amplitude, float(f))]
         enc = encode(driveline, exc, 1.0)
         period = 1.0 / f
         spp = 200  # samples (and at least this many steps) per period
@@ -252,11 +254,10 @@ def stepped_sine(
         futs = [pool.submit(_run_sequence, cm, driveline, fr, mean_torque, amplitude, st,
                             periods, cont, lam) for _, fr, cont in jobs]
         results = [fu.result() for fu in futs]
-    rows = []
+    rows: list[dict[str, object]] = []
     for (name, _fr, _c), res in zip(jobs, results, strict=True):
         for r in res:
-            r["direction"] = name
-            rows.append(r)
+            rows.append({**r, "direction": name})
     df = pd.DataFrame(rows)
     df = df[["frequency_hz", "direction"] + [c for c in df.columns
                                              if c not in ("frequency_hz", "direction")]]
@@ -271,7 +272,7 @@ def _run_speeds(cm: CompiledModel, driveline: Driveline, speeds: np.ndarray,
     n = driveline.n
     m = n - 1
     ncol = kn.n_output_columns(n)
-    exc = [Constant(mean_torque, "drive"), Constant(mean_torque, "load")]
+    exc: list[Excitation] = [Constant(mean_torque, "drive"), Constant(mean_torque, "load")]
     enc = encode(driveline, exc, 1.0)
     rows = []
     for w0 in speeds:
