@@ -220,7 +220,7 @@ class Shaft:
         g = self.gap_referred
         k, k1 = self.k, self.k1_referred
         paper = self.form == "paper"
-        if self.backlash is not None:
+        if self.backlash is not None and self.overrun is None:
             contact = np.abs(y) > g
             u = y if paper else y - g * np.sign(y)
         elif self.overrun is not None or self.freeplay is not None:

@@ -27,7 +27,7 @@ from sim.errors import ConfigError
 from sim.excitation import Constant, Excitation, Harmonic, encode
 from sim.modal_basic import linear_natural
 from sim.model import CompiledModel, compile_model, fastest_rate
-from sim.simulate import ACCURACY_LIMIT, State, static_state
+from sim.simulate import ACCURACY_LIMIT, State, run_kernel, static_state
 
 Direction = Literal["up", "down", "both", "independent"]
 
@@ -161,13 +161,11 @@ def _run_sequence(cm: CompiledModel, driveline: Driveline, freqs: np.ndarray,
             st = st0.copy()
         n_settle = int(math.ceil(settle / h))
         empty = np.zeros((0, ncol))
-        kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
-                     enc.prescribed, enc.ptables, 0.0, h, n_settle, decim, empty)
+        run_kernel(cm, enc, st, 0.0, h, n_settle, decim, empty)
         t1 = n_settle * h
         n_meas = periods * spp * decim
         out = np.zeros((n_meas // decim + 1, ncol))
-        kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
-                     enc.prescribed, enc.ptables, t1, h, n_meas, decim, out)
+        run_kernel(cm, enc, st, t1, h, n_meas, decim, out)
         w = out[:, n + i_out]
         wrel = sign * (out[:, n + j] - out[:, n + j + 1])
         tq = sign * out[:, 2 * n + j]
@@ -284,12 +282,10 @@ def _run_speeds(cm: CompiledModel, driveline: Driveline, speeds: np.ndarray,
         decim = max(1, int(round(period / spp / h)))
         h = period / spp / decim
         n_settle = int(math.ceil(settle / h))
-        kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
-                     enc.prescribed, enc.ptables, 0.0, h, n_settle, decim, np.zeros((0, ncol)))
+        run_kernel(cm, enc, st, 0.0, h, n_settle, decim, np.zeros((0, ncol)))
         n_meas = periods * spp * decim
         out = np.zeros((n_meas // decim + 1, ncol))
-        kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
-                     enc.prescribed, enc.ptables, n_settle * h, h, n_meas, decim, out)
+        run_kernel(cm, enc, st, n_settle * h, h, n_meas, decim, out)
         row: dict[str, float] = {"speed": float(w0), "speed_rpm": float(w0) * 30 / math.pi}
         for i, inert in enumerate(driveline.inertias):
             row[f"speed_amp_{inert.name}"] = 0.5 * float(np.ptp(out[:, n + i]))

@@ -73,7 +73,7 @@ def law(flags: int, k: float, c: float, g: float, k1: float, ts: float, y: float
     tc = 0.0
     v = 0.0
     contact = 1.0
-    if flags & F_BACKLASH:
+    if (flags & F_BACKLASH) and not (flags & F_OVERRUN):
         au = abs(u)
         if au <= g:
             contact = 0.0
@@ -93,6 +93,8 @@ def law(flags: int, k: float, c: float, g: float, k1: float, ts: float, y: float
                 else:
                     t = 0.0 if tc + td >= 0.0 else tc + max(tc, td)
     elif flags & (F_FREEPLAY | F_OVERRUN):
+        # one-sided contact: free play, overrun clutch, or backlash in series with an
+        # overrun clutch (the negative flank is never loaded; see the ratchet update)
         if u <= g:
             contact = 0.0
             t = 0.0
@@ -378,47 +380,47 @@ def integrate(x: np.ndarray, off: np.ndarray, mode: np.ndarray, inertia: np.ndar
                     kb[stage, n + i] = (ext[i] + tq[i]) / inertia[i]
                     pw += ext[i] * xt[n + i]
             kb[stage, iw] = pw
-        # ---- recording (state at time t, before the step) -------------------------------
-        if record and step % decim == 0:
-            row = out[ro]
-            ro += 1
-            for i in range(2 * n):
-                row[i] = x[i]
-            for j in range(m):
-                fl = flags[j]
-                y = x[j] - x[j + 1]
-                if fl & F_HOOKE:
-                    nd = x[inode + j]
-                    th12, q = hooke_kin(sp[j, P_R], sp[j, P_PHASE], nd)
-                    t_ = sp[j, P_KB] * (th12 - x[j + 1]) + sp[j, P_CB] * (
-                        q * kb[0, inode + j] - x[n + j + 1])
-                    ct = 1.0
-                    vv = 0.5 * sp[j, P_KA] * (x[j] - nd) ** 2 + 0.5 * sp[j, P_KB] * (
-                        th12 - x[j + 1]) ** 2
-                else:
-                    t_, _sd, _tc, ct, vv = law(fl, sp[j, P_K], sp[j, P_C], sp[j, P_GAP],
-                                               sp[j, P_K1], sp[j, P_TS], y,
-                                               x[n + j] - x[n + j + 1], x[ib + j], off[j],
-                                               mode[j])
-                row[2 * n + j] = t_
-                row[2 * n + m + j] = y
-                row[2 * n + 2 * m + j] = x[ib + j]
-                row[2 * n + 3 * m + j] = off[j]
-                row[2 * n + 4 * m + j] = mode[j]
-                row[2 * n + 5 * m + j] = ct
-                row[2 * n + 6 * m + j] = vv
-                row[2 * n + 7 * m + j] = x[ied + j]
-            base = 2 * n + 8 * m
-            row[base] = x[iw]
-            for i in range(n):
-                if presc[i, 0] >= 0.0:
-                    # torque needed to impose the motion
-                    row[base + 1 + i] = drv[0, i] + inertia[i] * kb[0, n + i] - tq[i] - ext[i]
-                    row[base + 1 + n + i] = lod[0, i]
-                else:
-                    row[base + 1 + i] = drv[0, i]
-                    # time-only loads plus angle-dependent impact loads
-                    row[base + 1 + n + i] = drv[0, i] - ext[i]
+            # ---- recording (state at time t, before the step) -------------------------------
+            if stage == 0 and record and step % decim == 0:
+                row = out[ro]
+                ro += 1
+                for i in range(2 * n):
+                    row[i] = x[i]
+                for j in range(m):
+                    fl = flags[j]
+                    y = x[j] - x[j + 1]
+                    if fl & F_HOOKE:
+                        nd = x[inode + j]
+                        th12, q = hooke_kin(sp[j, P_R], sp[j, P_PHASE], nd)
+                        t_ = sp[j, P_KB] * (th12 - x[j + 1]) + sp[j, P_CB] * (
+                            q * kb[0, inode + j] - x[n + j + 1])
+                        ct = 1.0
+                        vv = 0.5 * sp[j, P_KA] * (x[j] - nd) ** 2 + 0.5 * sp[j, P_KB] * (
+                            th12 - x[j + 1]) ** 2
+                    else:
+                        t_, _sd, _tc, ct, vv = law(fl, sp[j, P_K], sp[j, P_C], sp[j, P_GAP],
+                                                   sp[j, P_K1], sp[j, P_TS], y,
+                                                   x[n + j] - x[n + j + 1], x[ib + j], off[j],
+                                                   mode[j])
+                    row[2 * n + j] = t_
+                    row[2 * n + m + j] = y
+                    row[2 * n + 2 * m + j] = x[ib + j]
+                    row[2 * n + 3 * m + j] = off[j]
+                    row[2 * n + 4 * m + j] = mode[j]
+                    row[2 * n + 5 * m + j] = ct
+                    row[2 * n + 6 * m + j] = vv
+                    row[2 * n + 7 * m + j] = x[ied + j]
+                base = 2 * n + 8 * m
+                row[base] = x[iw]
+                for i in range(n):
+                    if presc[i, 0] >= 0.0:
+                        # torque needed to impose the motion
+                        row[base + 1 + i] = drv[0, i] + inertia[i] * kb[0, n + i] - tq[i] - ext[i]
+                        row[base + 1 + n + i] = lod[0, i]
+                    else:
+                        row[base + 1 + i] = drv[0, i]
+                        # time-only loads plus angle-dependent impact loads
+                        row[base + 1 + n + i] = drv[0, i] - ext[i]
         if last:
             break
         # ---- combine the stages ------------------------------------------------------------
@@ -441,6 +443,8 @@ def integrate(x: np.ndarray, off: np.ndarray, mode: np.ndarray, inertia: np.ndar
                     pitch = sp[j, P_PITCH]
                     if pitch < INF_PITCH:
                         u = x[j] - x[j + 1] - x[ib + j] - off[j]
+                        if fl & F_BACKLASH:  # the machine pushes the play to its far flank
+                            u += sp[j, P_GAP]
                         if pitch == 0.0:
                             if u < 0.0:
                                 off[j] += u

@@ -38,9 +38,9 @@ def shaft_row(s: Shaft, field: str = "shaft") -> np.ndarray:
     flags = 0
     if s.backlash is not None:
         flags |= kn.F_BACKLASH
-        if s.freeplay is not None or s.overrun is not None:
-            raise ConfigError("backlash cannot be combined with free play or an overrun clutch "
-                              "in one shaft (put them in different shafts)", field=field)
+        if s.freeplay is not None:
+            raise ConfigError("backlash cannot be combined with free play in one shaft (a "
+                              "dead band and a one-sided gap: give one of them)", field=field)
     if s.freeplay is not None:
         flags |= kn.F_FREEPLAY
     if s.overrun is not None:

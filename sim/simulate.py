@@ -26,6 +26,7 @@ from sim.excitation import (
     SpeedSeries,
     encode,
 )
+from sim.kernel2 import integrate2
 from sim.model import CompiledModel, compile_model, fastest_rate
 
 #: RK4 is stable for |λ·h| below about 2.78 (real axis) to 2.83 (imaginary axis).
@@ -230,6 +231,28 @@ def _frame(d: Driveline, out: np.ndarray, t0: float, rate: float) -> pd.DataFram
     return df
 
 
+def use_two_inertia_kernel(cm: CompiledModel, enc: Encoded) -> bool:
+    """True when the specialised two-inertia kernel applies (no Hooke's joint, no
+    prescribed motion)."""
+    return (cm.n == 2 and not (int(cm.shafts[0, kn.P_FLAGS]) & kn.F_HOOKE)
+            and bool(np.all(enc.prescribed[:, 0] < 0)))
+
+
+def run_kernel(cm: CompiledModel, enc: Encoded, st: State, t0: float, h: float, n_steps: int,
+               decim: int, out: np.ndarray) -> None:
+    """Advance ``st`` in place by ``n_steps`` steps, recording into ``out`` (may be empty).
+
+    Dispatches to the specialised two-inertia kernel (:func:`sim.kernel2.integrate2`) when it
+    applies, else to the general chain kernel (:func:`sim.kernel.integrate`).
+    """
+    if use_two_inertia_kernel(cm, enc):
+        integrate2(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
+                   t0, h, n_steps, decim, out)
+    else:
+        kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
+                     enc.prescribed, enc.ptables, t0, h, n_steps, decim, out)
+
+
 def simulate(
     driveline: Driveline,
     excitation: Sequence[Excitation],
@@ -293,8 +316,7 @@ def simulate(
                           field="initial")
     nrec = n_steps // decim + 1
     out = np.zeros((nrec, kn.n_output_columns(driveline.n)))
-    kn.integrate(st.x, st.offset, st.mode, cm.inertia, cm.shafts, enc.sources, enc.tables,
-                 enc.prescribed, enc.ptables, t0, h, n_steps, decim, out)
+    run_kernel(cm, enc, st, t0, h, n_steps, decim, out)
     st.time = t0 + n_steps * h
     frame = _frame(driveline, out, t0, rate)
     return SimulationResult(frame=frame, driveline=driveline, dt=h, rate=rate, final=st,
