@@ -101,7 +101,6 @@ def main() -> None:
 
     duration = 600.0
     out, wall, n = _ours(cm, enc, st0, dt, duration, 1000.0)
-    sps = n / wall
     t = time.perf_counter()
     general = st0.copy()
     integrate(general.x, general.offset, general.mode, cm.inertia, cm.shafts, enc.sources,

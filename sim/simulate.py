@@ -26,7 +26,7 @@ from sim.excitation import (
     SpeedSeries,
     encode,
 )
-from sim.kernel2 import integrate2
+from sim.kernel import integrate2
 from sim.model import CompiledModel, compile_model, fastest_rate
 
 #: RK4 is stable for |λ·h| below about 2.78 (real axis) to 2.83 (imaginary axis).
@@ -242,7 +242,7 @@ def run_kernel(cm: CompiledModel, enc: Encoded, st: State, t0: float, h: float, 
                decim: int, out: np.ndarray) -> None:
     """Advance ``st`` in place by ``n_steps`` steps, recording into ``out`` (may be empty).
 
-    Dispatches to the specialised two-inertia kernel (:func:`sim.kernel2.integrate2`) when it
+    Dispatches to the specialised two-inertia kernel (:func:`sim.kernel.integrate2`) when it
     applies, else to the general chain kernel (:func:`sim.kernel.integrate`).
     """
     if use_two_inertia_kernel(cm, enc):
