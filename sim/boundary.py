@@ -21,9 +21,10 @@ clutch (``form="paper"``) follows the twist criterion exactly.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from sim.driveline import Driveline
@@ -97,7 +98,7 @@ class OverrunBoundary:
         """Largest load amplitude T, N·m, that keeps the clutch engaged at mean torque T0."""
         return np.asarray(mean_torque / self.torque_ratio)
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         return {
             "frequency_hz": [float(v) for v in self.frequency],
@@ -115,7 +116,7 @@ class OverrunBoundary:
                              "torque_ratio": self.torque_ratio})
 
 
-def overrun_boundary(driveline: Driveline, frequency: np.ndarray | float,
+def overrun_boundary(driveline: Driveline, frequency: npt.ArrayLike,
                      criterion: Criterion = "twist") -> OverrunBoundary:
     """The linear/non-linear boundary of a two-inertia driveline at the given frequencies.
 
@@ -174,7 +175,7 @@ class BoundaryCheck:
         """True when inside stays engaged and outside disengages."""
         return (not self.inside_disengaged) and self.outside_disengaged
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         return {
             "frequency_hz": self.frequency, "critical_amplitude": self.critical_amplitude,
@@ -195,7 +196,7 @@ def _with_overrun(d: Driveline, form: Form) -> Driveline:
 
 def confirm_boundary(
     driveline: Driveline,
-    frequencies: np.ndarray | list[float],
+    frequencies: npt.ArrayLike,
     mean_torque: float,
     *,
     margin: float = 0.1,

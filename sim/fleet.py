@@ -26,6 +26,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -119,11 +120,12 @@ class FleetBand:
 
     def extreme(self, mode: int, which: str = "low") -> dict[str, float]:
         """Grid parameters at the lowest (``"low"``) or highest frequency of a mode (1-based)."""
-        col = self.grid[f"f{mode}_hz"]
-        row = self.grid.loc[col.idxmin() if which == "low" else col.idxmax()]
-        return {k: float(row[k]) for k in ("engine_inertia", "engine_ratio", "stiffness")}
+        col = self.grid[f"f{mode}_hz"].to_numpy()
+        i = int(np.argmin(col) if which == "low" else np.argmax(col))
+        return {k: float(self.grid[k].iloc[i])
+                for k in ("engine_inertia", "engine_ratio", "stiffness")}
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (frequencies in Hz)."""
         return {
             "engine": self.engine,
@@ -302,7 +304,7 @@ class Crossing:
     in_operating_range: bool
     below_operating_range: bool
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (speeds in rad/s)."""
         return {"order": self.order, "order_value": self.order_value, "mode": self.mode,
                 "speed": self.speed, "speed_low": self.speed_low,
@@ -342,7 +344,7 @@ class CampbellResult:
         """Crossings inside the operating speed range."""
         return tuple(c for c in self.crossings if c.in_operating_range)
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (speeds in rad/s, frequencies in Hz)."""
         return {
             "band": self.band.to_dict(),

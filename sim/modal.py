@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -179,7 +180,7 @@ class ModalResult:
         """Number of (flexible) modes."""
         return int(self.natural_frequencies.size)
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dictionary (SI units, frequencies in Hz)."""
         return {
             "natural_frequencies_hz": [float(v) for v in self.natural_frequencies],
