@@ -34,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import reference_models as rm  # noqa: E402
 
+from sim import simulate as simulate_module  # noqa: E402
 from sim.driveline import two_inertia  # noqa: E402
 from sim.elements import Backlash, FreePlay, Hardening, Overrun, SlipClutch  # noqa: E402
 from sim.excitation import Constant, Harmonic  # noqa: E402
@@ -92,15 +93,8 @@ CASES = [
          20.0, 400.0, 3.0, False),
     Case("slip-breakaway", (SlipClutch(350.0, 450.0),), "physical", _slip(350.0, 450.0),
          200.0, 300.0, 3.0, True),
-    pytest.param(
-        Case("slip-paper", (SlipClutch(350.0),), "paper", _slip(350.0, paper=True),
-             200.0, 300.0, 3.0, True),
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="kernel clips k·y + c·ẏ to ±T_s instead of eqs. 24-25 (k·y + c·ẏ for "
-                   "|y| < y_s, T_s elsewhere); reported, the fix waits for the concurrent "
-                   "kernel.py edit"),
-        id="slip-paper"),
+    Case("slip-paper", (SlipClutch(350.0),), "paper", _slip(350.0, paper=True),
+         200.0, 300.0, 3.0, True),
     Case("hardening-physical", (Hardening(2e5),), "physical", rm.Smooth(K, C, 2e5),
          200.0, 300.0, 3.0, False),
     Case("hardening-paper", (Hardening(2e5),), "paper", rm.Smooth(K, C, 2e5, paper=True),
@@ -109,24 +103,39 @@ CASES = [
          _slip(350.0, k1=2e5), 200.0, 300.0, 3.0, False),
 ]
 
-CASE_LIST = [c.values[0] if hasattr(c, "values") else c for c in CASES]
 
 
-def run_pair(case: Case, dt: float = DT, duration: float = DURATION):
-    """Kernel frame and reference channels on the same grid from the same initial state."""
+def run_pair(case: Case, dt: float = DT, duration: float = DURATION, chain: bool = False):
+    """Kernel frame and reference channels on the same grid from the same initial state.
+
+    ``chain=True`` forces the general chain kernel instead of the specialised two-inertia
+    one that :func:`sim.simulate.simulate` picks for this driveline.
+    """
     d = two_inertia(I1, I2, K, C, elements=case.elements, form=case.form)
     w = 2.0 * math.pi * case.freq
-    res = simulate(d, [Constant(case.t0), Harmonic(case.t0, case.amp, case.freq)], duration,
-                   rate=RATE, dt=dt)
+    exc = [Constant(case.t0), Harmonic(case.t0, case.amp, case.freq)]
+    if chain:
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(simulate_module, "use_two_inertia_kernel", lambda cm, enc: False)
+            res = simulate(d, exc, duration, rate=RATE, dt=dt)
+    else:
+        res = simulate(d, exc, duration, rate=RATE, dt=dt)
     fr = res.frame
     row = fr.iloc[0]
     z0 = row["slip_pto"] if isinstance(case.law, rm.SlipLaw) else row["offset_pto"]
     x0 = [row["twist_pto"], row["speed_tractor"] - row["speed_machine"],
           row["angle_machine"], row["speed_machine"], z0]
-    model = rm.TwoInertia(I1, I2, case.law, lambda t: case.t0,
-                          lambda t: case.t0 + case.amp * math.cos(w * t))
-    sol = model.solve(x0, duration)
-    return fr, sol.frame(fr["time"].to_numpy()), sol
+    key = (case.name, dt, duration)
+    if key not in _REFERENCES:
+        model = rm.TwoInertia(I1, I2, case.law, lambda t: case.t0,
+                              lambda t: case.t0 + case.amp * math.cos(w * t))
+        sol = model.solve(x0, duration)
+        _REFERENCES[key] = (sol, sol.frame(fr["time"].to_numpy()))
+    sol, ref = _REFERENCES[key]
+    return fr, ref, sol
+
+
+_REFERENCES: dict = {}
 
 
 @pytest.fixture(scope="module")
@@ -134,10 +143,10 @@ def pairs():
     return {}
 
 
-def _get(pairs, case):
-    if case.name not in pairs:
-        pairs[case.name] = run_pair(case)
-    return pairs[case.name]
+def _get(pairs, case, chain=False):
+    if (case.name, chain) not in pairs:
+        pairs[(case.name, chain)] = run_pair(case, chain=chain)
+    return pairs[(case.name, chain)]
 
 
 def _rel_err(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
@@ -149,9 +158,10 @@ def _rel_err(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> fl
     return float(d.max()) / scale
 
 
+@pytest.mark.parametrize("kernel", ["two-inertia", "chain"])
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
-def test_states_and_torque_match_reference(case, pairs):
-    fr, ref, sol = _get(pairs, case)
+def test_states_and_torque_match_reference(case, kernel, pairs):
+    fr, ref, sol = _get(pairs, case, chain=kernel == "chain")
     tol = TOL_JUMP if case.jump else TOL_CONTINUOUS
     errs = {
         "twist": _rel_err(fr["twist_pto"].to_numpy(), ref["twist"]),
@@ -175,7 +185,7 @@ def test_states_and_torque_match_reference(case, pairs):
         assert len(sol.switches) >= 4, sol.switches
 
 
-@pytest.mark.parametrize("case", [c for c in CASE_LIST if not c.form == "paper"
+@pytest.mark.parametrize("case", [c for c in CASES if not c.form == "paper"
                                   and isinstance(c.law, rm.OneSidedLaw | rm.SlipLaw)],
                          ids=lambda c: c.name)
 def test_internal_state_matches_reference(case, pairs):
@@ -214,7 +224,7 @@ def test_modes_visited():
         "slip-paper": {"in", "pos"},
         "backlash-paper": {"free", "p-contact"},
     }
-    by_name = {c.name: c for c in CASE_LIST}
+    by_name = {c.name: c for c in CASES}
     for name, modes in expect.items():
         _fr, ref, _sol = run_pair(by_name[name], dt=1e-4, duration=DURATION)
         seen = set(ref["mode"].tolist())
@@ -224,13 +234,13 @@ def test_modes_visited():
 def test_hardening_is_strongly_nonlinear(pairs):
     """k1·|y| reaches a good fraction of k, so the hardening term matters."""
     for name in ("hardening-physical", "hardening-paper"):
-        case = next(c for c in CASE_LIST if c.name == name)
+        case = next(c for c in CASES if c.name == name)
         fr, ref, _ = _get(pairs, case)
         assert 2e5 * np.max(np.abs(ref["twist"])) > 0.5 * K
 
 
 def test_engaged_flag_matches_reference(pairs):
-    case = next(c for c in CASE_LIST if c.name == "backlash-physical")
+    case = next(c for c in CASES if c.name == "backlash-physical")
     fr, ref, _ = _get(pairs, case)
     engaged = ref["mode"] != "free"
     agree = (fr["engaged_pto"].to_numpy() > 0.5) == engaged
@@ -240,7 +250,7 @@ def test_engaged_flag_matches_reference(pairs):
 def test_reference_is_converged_and_kernel_converges():
     """The differences are the kernel's step error, not the reference's: they shrink with
     dt, at about first order for a law with torque jumps (paper overrun, c·ẏ at contact)."""
-    case = next(c for c in CASE_LIST if c.name == "overrun-inf-paper")
+    case = next(c for c in CASES if c.name == "overrun-inf-paper")
     dts = np.array([4e-5, 2e-5, 1e-5, 5e-6])
     errs = []
     for dt in dts:
