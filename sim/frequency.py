@@ -25,7 +25,7 @@ from sim import kernel as kn
 from sim.driveline import Driveline
 from sim.errors import ConfigError
 from sim.excitation import Constant, Excitation, Harmonic, encode
-from sim.modal_basic import linear_natural
+from sim.modal import modal_analysis
 from sim.model import CompiledModel, compile_model, fastest_rate
 from sim.simulate import ACCURACY_LIMIT, State, run_kernel, static_state
 
@@ -129,8 +129,9 @@ class SweepResult:
 
 
 def _settle_time(driveline: Driveline) -> float:
-    fn, zeta = linear_natural(driveline)
-    rate = max(min(zeta) * 2 * math.pi * min(fn), 1e-3)
+    m = modal_analysis(driveline)
+    rates = m.damping_ratios * 2 * math.pi * m.natural_frequencies
+    rate = max(float(np.min(rates)) if rates.size else 1.0, 1e-3)
     return 6.0 / rate  # the transient decays by e^-6 ≈ 0.25 %
 
 
