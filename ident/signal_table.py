@@ -1,0 +1,81 @@
+"""The signal table: the one hand-off between ingestion, identification and fatigue.
+
+A pandas DataFrame on a uniform time grid: ``time`` in seconds from the start, and canonical
+channels in SI units referred to the reference shaft: ``torque`` (N·m, positive when the
+tractor drives the machine), ``speed_in``/``speed_out`` (rad/s), optional ``angle_in``,
+``angle_out`` (rad), ``load_torque``, ``drive_torque`` (N·m). Optional boolean columns
+``valid_<channel>`` say which grid values rest on real samples. ``DataFrame.attrs`` carries
+metadata (``start_time_utc``, ``source``, ``rate_hz``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from sim.errors import PtoidError
+
+CHANNELS = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
+            "drive_torque")
+
+
+class SignalTableError(PtoidError, ValueError):
+    """A signal table misses a channel or is not on a uniform grid."""
+
+
+def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",),
+                          source: str = "signal table") -> float:
+    """Check a signal table and return its sample rate, Hz.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The table.
+    required : sequence of str
+        Canonical channels that must be present and hold at least two finite values.
+    source : str
+        Name used in messages (the file).
+
+    Raises
+    ------
+    SignalTableError
+        Naming the missing channel (and the columns found) or the grid problem.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise SignalTableError(f"{source}: expected a pandas DataFrame, found "
+                               f"{type(df).__name__}")
+    if "time" not in df.columns:
+        raise SignalTableError(f"{source}: no 'time' column (seconds); columns found: "
+                               f"{', '.join(map(str, df.columns))}")
+    for ch in required:
+        if ch not in df.columns:
+            have = [c for c in df.columns if c in CHANNELS]
+            raise SignalTableError(
+                f"{source}: channel {ch!r} is missing; channels found: "
+                f"{', '.join(have) or 'none'} (map it in signals.toml)")
+        col = df[ch]
+        if not pd.api.types.is_numeric_dtype(col):
+            raise SignalTableError(f"{source}: channel {ch!r} is not numeric "
+                                   f"(dtype {col.dtype})")
+        if np.count_nonzero(np.isfinite(col.to_numpy(dtype=float))) < 2:
+            raise SignalTableError(f"{source}: channel {ch!r} has fewer than two finite "
+                                   "values")
+    t = df["time"].to_numpy(dtype=float)
+    if t.size < 2:
+        raise SignalTableError(f"{source}: needs at least two samples, found {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise SignalTableError(f"{source}: 'time' contains NaN or inf")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.argmax(dt <= 0))
+        raise SignalTableError(f"{source}: 'time' is not increasing at row {i + 1} "
+                               f"({t[i]} s then {t[i + 1]} s)")
+    med = float(np.median(dt))
+    if np.max(np.abs(dt - med)) > 1e-6 * med + 1e-9:
+        i = int(np.argmax(np.abs(dt - med)))
+        raise SignalTableError(f"{source}: 'time' is not a uniform grid (step {dt[i]} s at "
+                               f"row {i + 1}, median {med} s); ingest it with `ptoid ingest` "
+                               "to resample")
+    return 1.0 / med

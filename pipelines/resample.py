@@ -1,0 +1,157 @@
+"""Gap-aware resampling of irregular recorded samples onto a uniform grid.
+
+Rules (INGEST.md, "resampling pitfalls"): never extrapolate outwards (grid points before a
+channel's first or after its last sample are NaN, so a late-starting channel is NaN at the
+start), never interpolate across a gap longer than ``max_gap`` (NaN there), linear
+interpolation for continuous signals and hold for states, and an anti-alias low-pass filter
+(zero-phase Butterworth at 0.4 × the output rate, run per gap-free segment) before any
+decimation. Every grid value carries a ``valid`` flag saying it rests on real samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+#: a step longer than this many median intervals counts as a clock jump
+JUMP_FACTOR = 20.0
+
+
+@dataclass
+class TimeCheck:
+    """Timestamp problems of one channel (all counts; times in ns)."""
+
+    samples: int
+    median_interval_ns: float
+    non_monotonic: int
+    duplicates: int
+    clock_jumps: int
+    longest_gap_ns: int
+    first_ns: int
+    last_ns: int
+
+    @property
+    def rate_hz(self) -> float:
+        """Median sample rate, Hz."""
+        return 1e9 / self.median_interval_ns if self.median_interval_ns > 0 else float("nan")
+
+    def to_dict(self) -> dict[str, float | int]:
+        """JSON-ready form."""
+        return {"samples": self.samples, "rate_hz": self.rate_hz,
+                "non_monotonic": self.non_monotonic, "duplicates": self.duplicates,
+                "clock_jumps": self.clock_jumps, "longest_gap_s": self.longest_gap_ns / 1e9,
+                "first_s": self.first_ns / 1e9, "last_s": self.last_ns / 1e9}
+
+
+def check_times(t: np.ndarray) -> TimeCheck:
+    """Count non-monotonic steps, duplicates and clock jumps of sample times (ns)."""
+    t = np.asarray(t, dtype=np.int64)
+    if t.size < 2:
+        first = int(t[0]) if t.size else 0
+        return TimeCheck(int(t.size), float("nan"), 0, 0, 0, 0, first, first)
+    d = np.diff(t)
+    pos = d[d > 0]
+    med = float(np.median(pos)) if pos.size else float("nan")
+    jumps = int(np.count_nonzero(d > JUMP_FACTOR * med)) if pos.size else 0
+    return TimeCheck(int(t.size), med, int(np.count_nonzero(d < 0)),
+                     int(np.count_nonzero(d == 0)), jumps,
+                     int(pos.max()) if pos.size else 0, int(t.min()), int(t.max()))
+
+
+def clean_order(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stable time order with duplicate timestamps reduced to their first sample.
+
+    The caller reports what :func:`check_times` found; this only makes the samples usable.
+    """
+    t = np.asarray(t, dtype=np.int64)
+    v = np.asarray(v, dtype=float)
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        order = np.argsort(t, kind="stable")
+        t, v = t[order], v[order]
+        keep = np.ones(t.size, dtype=bool)
+        keep[1:] = np.diff(t) != 0
+        t, v = t[keep], v[keep]
+    return t, v
+
+
+def _segments(t: np.ndarray, v: np.ndarray, max_gap: float) -> list[slice]:
+    bad = ~np.isfinite(v)
+    brk = np.flatnonzero((np.diff(t) > max_gap) | bad[1:] | bad[:-1]) + 1
+    edges = np.concatenate([[0], brk, [t.size]])
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)
+            if b > a and np.all(np.isfinite(v[a:b]))]
+
+
+def anti_alias(t: np.ndarray, v: np.ndarray, out_rate: float, max_gap: float) -> np.ndarray:
+    """Low-pass the samples at 0.4 × ``out_rate`` when they are faster than 1.25 × it.
+
+    Zero-phase 4th-order Butterworth on each gap- and NaN-free segment (the samples are
+    treated as uniform at their median interval); segments too short to filter are kept as
+    they are. Returns the (possibly) filtered values.
+    """
+    if t.size < 16:
+        return v
+    med = float(np.median(np.diff(t)))
+    if med <= 0:
+        return v
+    src_rate = 1e9 / med
+    if src_rate <= 1.25 * out_rate:
+        return v
+    sos = butter(4, 0.4 * out_rate, fs=src_rate, output="sos")
+    out = v.copy()
+    for sl in _segments(t, v, max_gap):
+        n = sl.stop - sl.start
+        if n > 27:  # sosfiltfilt needs padlen < n; 3·(2·sections + 1) = 27 for order 4
+            out[sl] = sosfiltfilt(sos, v[sl])
+    return out
+
+
+def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
+             state: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Values and validity of samples ``(t, v)`` on the grid (all times in ns).
+
+    Parameters
+    ----------
+    t, v : ndarray
+        Increasing sample times (ns) and values (NaN allowed: never bridged).
+    grid : ndarray of int64
+        Output times, ns.
+    max_gap : float
+        Longest interval between two samples that may be interpolated (or held), ns.
+    state : bool
+        Hold the last value (states, enumerations) instead of interpolating.
+
+    Returns
+    -------
+    values, valid : ndarray
+        Resampled values (NaN where not valid) and the validity mask.
+    """
+    t = np.asarray(t, dtype=np.int64)
+    v = np.asarray(v, dtype=float)
+    g = np.asarray(grid, dtype=np.int64)
+    out = np.full(g.size, np.nan)
+    if t.size == 0:
+        return out, np.zeros(g.size, dtype=bool)
+    j = np.searchsorted(t, g, side="right") - 1  # last sample at or before each grid time
+    inside = (j >= 0) & (g <= t[-1])
+    if state:
+        jj = np.clip(j, 0, t.size - 1)
+        ok = inside & ((g - t[jj]) <= max_gap)
+        out[ok] = v[jj[ok]]
+    else:
+        jj = np.clip(j, 0, t.size - 2) if t.size > 1 else np.zeros_like(j)
+        exact = inside & (t[np.clip(j, 0, t.size - 1)] == g)
+        out[exact] = v[np.clip(j, 0, t.size - 1)[exact]]
+        if t.size > 1:
+            between = inside & ~exact & (j <= t.size - 2)
+            t0 = t[jj]
+            t1 = t[jj + 1]
+            span = (t1 - t0).astype(float)
+            ok = between & (span <= max_gap) & (span > 0)
+            w = np.where(ok, (g - t0) / np.where(span > 0, span, 1.0), 0.0)
+            vi = v[jj] + w * (v[jj + 1] - v[jj])
+            out[ok] = vi[ok]
+    valid = np.isfinite(out)
+    return out, valid

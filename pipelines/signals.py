@@ -1,0 +1,293 @@
+"""The channel map (``signals.toml``): which recorded source feeds which canonical channel.
+
+Canonical channels (SI, referred to the reference shaft): ``torque`` (shaft torque, positive
+when driving the machine), ``speed_in`` (drive side), ``speed_out`` (machine side), and
+optional ``angle_in``, ``angle_out``, ``load_torque``, ``drive_torque``.
+
+Example::
+
+    dbc = ["ptoid_synthetic.dbc"]          # CAN: DBC file(s), relative to this file
+    # [dbc_per_bus]                        # or one DBC list per bus
+    # can0 = ["tractor.dbc"]
+    [mcap]
+    time_source = "log_time"               # log_time | publish_time | header
+    [table]
+    time_column = "time"                   # CSV/Parquet exports
+    [resample]
+    rate_hz = 1000.0                       # uniform grid (default: the torque source's rate)
+    max_gap_s = 0.05                       # longer gaps become NaN (default 3 intervals)
+    [channels.torque]
+    source = "PtoTorque.Torque"            # "Message.Signal" | "/topic.field.path" | column
+    unit = "N·m"                           # default: the DBC's unit
+    scale = 1.0                            # e.g. -1 for a reversed sensor
+    [channels.speed_in]
+    source = "EEC1.EngSpeed"
+    unit = "rpm"
+    ratio = 3.52                           # sensed speed / reference speed: ω_ref = ω/ratio
+    source_address = 0                     # J1939: take one sender of the PGN
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pipelines.units import CHANNEL_QUANTITY, si_factor
+from sim.errors import ConfigError
+
+CANONICAL = tuple(CHANNEL_QUANTITY)
+TIME_SOURCES = ("log_time", "publish_time", "header")
+_TOP_KEYS = {"dbc", "dbc_per_bus", "mcap", "table", "resample", "channels", "description"}
+_CH_KEYS = {"source", "unit", "ratio", "scale", "source_address", "state"}
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One mapped channel.
+
+    Attributes
+    ----------
+    name : str
+        Canonical channel name.
+    source : str
+        ``"Message.Signal"``, ``"/topic.field.path"`` or a column name.
+    unit : str or None
+        The source's unit (``None``: take the DBC's/file's unit).
+    ratio : float
+        Speed of the sensed part over the reference shaft speed (speeds ω/ratio, angles
+        θ/ratio, torques T·ratio).
+    scale : float
+        Multiplier applied before the unit conversion (e.g. −1).
+    source_address : int or None
+        J1939 source address to keep (``None``: all; several senders are an error).
+    state : bool
+        Resample by hold (a state/enumeration) rather than linearly.
+    """
+
+    name: str
+    source: str
+    unit: str | None = None
+    ratio: float = 1.0
+    scale: float = 1.0
+    source_address: int | None = None
+    state: bool = False
+
+    @property
+    def quantity(self) -> str:
+        """"torque", "speed" or "angle"."""
+        return CHANNEL_QUANTITY[self.name]
+
+    def si_factor(self, unit: str | None) -> float:
+        """Factor from the source unit (given, or the file's) to SI, including scale and
+        referral to the reference shaft."""
+        u = self.unit if self.unit is not None else unit
+        if not u:
+            raise ConfigError(f"the source {self.source!r} states no unit; give "
+                              f"unit = ... for channel {self.name!r}",
+                              field=f"channels.{self.name}.unit")
+        f = si_factor(u, self.quantity, where=f"channels.{self.name}.unit")
+        refer = self.ratio if self.quantity == "torque" else 1.0 / self.ratio
+        return f * self.scale * refer
+
+
+@dataclass(frozen=True)
+class SignalMap:
+    """A validated channel map."""
+
+    channels: dict[str, ChannelSpec]
+    dbc: tuple[str, ...] = ()
+    dbc_per_bus: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    time_source: str = "log_time"
+    time_column: str = "time"
+    rate_hz: float | None = None
+    max_gap_s: float | None = None
+    source: str = "<dict>"
+
+    @property
+    def sources(self) -> list[str]:
+        """The mapped source names, in channel order."""
+        return [c.source for c in self.channels.values()]
+
+    def with_dbc(self, dbc: list[str]) -> SignalMap:
+        """A copy whose DBC list is replaced (``--dbc`` on the command line)."""
+        return SignalMap(self.channels, tuple(dbc), self.dbc_per_bus, self.time_source,
+                         self.time_column, self.rate_hz, self.max_gap_s, self.source)
+
+
+def _num(v: Any, where: str, source: str, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(f"expected a number, found {v!r}", field=where, source=source)
+    x = float(v)
+    if not math.isfinite(x) or (positive and x <= 0):
+        raise ConfigError(f"expected a {'positive ' if positive else ''}finite number, "
+                          f"found {v!r}", field=where, source=source)
+    return x
+
+
+def _unknown(keys: set[str], known: set[str], where: str, source: str) -> None:
+    for k in sorted(keys - known):
+        close = difflib.get_close_matches(k, sorted(known), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"unknown key {k!r}{hint}; known keys: {', '.join(sorted(known))}",
+                          field=f"{where}{k}", source=source)
+
+
+def signal_map_from_dict(data: dict[str, Any], source: str = "<dict>",
+                         base: Path | None = None) -> SignalMap:
+    """Validate a parsed ``signals.toml``.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    source : str
+        The file name (for messages).
+    base : Path, optional
+        Folder that relative DBC paths are resolved against (the file's folder).
+    """
+    _unknown(set(data), _TOP_KEYS, "", source)
+    chans = data.get("channels")
+    if not isinstance(chans, dict) or not chans:
+        raise ConfigError("no [channels.*] tables: map at least one of "
+                          f"{', '.join(CANONICAL)}", field="channels", source=source)
+    out: dict[str, ChannelSpec] = {}
+    for name, spec in chans.items():
+        where = f"channels.{name}"
+        if name not in CANONICAL:
+            close = difflib.get_close_matches(name, CANONICAL, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"unknown channel {name!r}{hint}; canonical channels: "
+                              f"{', '.join(CANONICAL)}", field=where, source=source)
+        if not isinstance(spec, dict):
+            raise ConfigError("expected a table with source = ...", field=where, source=source)
+        _unknown(set(spec), _CH_KEYS, where + ".", source)
+        src = spec.get("source")
+        if not isinstance(src, str) or not src.strip():
+            raise ConfigError("missing source (\"Message.Signal\", \"/topic.field\" or a "
+                              "column name)", field=where + ".source", source=source)
+        unit = spec.get("unit")
+        if unit is not None and not isinstance(unit, str):
+            raise ConfigError(f"expected a unit name, found {unit!r}", field=where + ".unit",
+                              source=source)
+        ch = ChannelSpec(
+            name=name, source=src.strip(), unit=unit,
+            ratio=_num(spec.get("ratio", 1.0), where + ".ratio", source, positive=True),
+            scale=_num(spec.get("scale", 1.0), where + ".scale", source),
+            source_address=(None if spec.get("source_address") is None else
+                            int(_num(spec["source_address"], where + ".source_address",
+                                     source))),
+            state=bool(spec.get("state", False)),
+        )
+        if ch.scale == 0:
+            raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
+        if unit is not None:
+            si_factor(unit, ch.quantity, where=f"{where}.unit")
+        out[name] = ch
+
+    def paths(v: Any, where: str) -> tuple[str, ...]:
+        items = [v] if isinstance(v, str) else v
+        if not isinstance(items, list) or not all(isinstance(p, str) for p in items):
+            raise ConfigError("expected a file name or a list of file names", field=where,
+                              source=source)
+        return tuple(str((base / p) if base is not None and not os.path.isabs(p) else p)
+                     for p in items)
+
+    dbc = paths(data["dbc"], "dbc") if "dbc" in data else ()
+    per_bus: dict[str, tuple[str, ...]] = {}
+    if "dbc_per_bus" in data:
+        if not isinstance(data["dbc_per_bus"], dict):
+            raise ConfigError("expected a table bus = [files]", field="dbc_per_bus",
+                              source=source)
+        per_bus = {str(b): paths(v, f"dbc_per_bus.{b}") for b, v in data["dbc_per_bus"].items()}
+    mc = data.get("mcap", {})
+    _unknown(set(mc), {"time_source"}, "mcap.", source)
+    ts = mc.get("time_source", "log_time")
+    if ts not in TIME_SOURCES:
+        raise ConfigError(f"expected one of {', '.join(TIME_SOURCES)}, found {ts!r}",
+                          field="mcap.time_source", source=source)
+    tb = data.get("table", {})
+    _unknown(set(tb), {"time_column"}, "table.", source)
+    rs = data.get("resample", {})
+    _unknown(set(rs), {"rate_hz", "max_gap_s"}, "resample.", source)
+    rate = None if "rate_hz" not in rs else _num(rs["rate_hz"], "resample.rate_hz", source,
+                                                  positive=True)
+    gap = None if "max_gap_s" not in rs else _num(rs["max_gap_s"], "resample.max_gap_s",
+                                                   source, positive=True)
+    return SignalMap(out, dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap,
+                     source)
+
+
+def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:
+    """Read and validate a ``signals.toml`` file (DBC paths relative to its folder)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("no such channel-map file (create one with `ptoid init-signals`)",
+                          source=str(p))
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", source=str(p)) from None
+    return signal_map_from_dict(data, source=str(p), base=p.parent)
+
+
+TEMPLATE = '''# ptoid channel map: which recorded source feeds which canonical channel.
+# Canonical channels (SI inside, referred to the p.t.o. shaft):
+#   torque (shaft torque, positive when driving the machine), speed_in (drive side),
+#   speed_out (machine side); optional angle_in, angle_out, load_torque, drive_torque.
+# `ptoid channels RECORDING [--dbc FILE]` lists what a recording contains.
+
+# CAN recordings: the DBC file(s), relative to this file (or [dbc_per_bus] bus = [files])
+dbc = ["{dbc}"]
+
+[mcap]
+time_source = "log_time"        # log_time | publish_time | header
+
+[table]
+time_column = "time"            # CSV/Parquet: seconds or datetime
+
+[resample]
+rate_hz = 1000.0                # uniform output grid
+# max_gap_s = 0.05              # gaps longer than this stay NaN (default: 3 source intervals)
+
+[channels.torque]
+source = "{torque}"             # "Message.Signal" (CAN), "/topic.field" (MCAP) or a column
+unit = "N·m"                    # N·m, kN·m; default: the DBC's unit
+# scale = -1.0                  # reversed sensor
+
+[channels.speed_in]
+source = "{speed_in}"
+unit = "rpm"                    # rpm, rad/s, deg/s, rev/s
+ratio = {ratio_in}              # sensed speed / p.t.o. speed (engine: n_e, e.g. 3.52)
+
+[channels.speed_out]
+source = "{speed_out}"
+unit = "rpm"
+ratio = 1.0
+
+# [channels.load_torque]
+# source = "PtoTorque.LoadTorque"
+# unit = "N·m"
+'''
+
+
+def template(kind: str = "can") -> str:
+    """A commented ``signals.toml`` template for a CAN, MCAP or table recording."""
+    if kind == "can":
+        return TEMPLATE.format(dbc="ptoid_synthetic.dbc", torque="PtoTorque.Torque",
+                               speed_in="EEC1.EngineSpeed", speed_out="RearPTO.Speed",
+                               ratio_in="3.52")
+    if kind == "mcap":
+        return TEMPLATE.format(dbc="", torque="/rig/torque.value",
+                               speed_in="/rig/speed_in.value", speed_out="/rig/speed_out.value",
+                               ratio_in="1.0").replace('dbc = [""]', '# dbc = []')
+    if kind == "table":
+        return TEMPLATE.format(dbc="", torque="torque", speed_in="speed_in",
+                               speed_out="speed_out", ratio_in="1.0").replace(
+            'dbc = [""]', '# dbc = []')
+    raise ConfigError(f"template kind must be can, mcap or table, found {kind!r}",
+                      field="--kind")
