@@ -309,7 +309,9 @@ def simulate(
         st = static_state(driveline, excitation, cm)
         t0 = 0.0
     elif initial == "rest":
-        st = static_state(driveline, [], cm)
+        # zero twist, but a prescribed speed still sets the starting speed
+        st = static_state(driveline, [e for e in excitation
+                                      if isinstance(e, SpeedRamp | SpeedSeries)], cm)
         t0 = 0.0
     else:
         raise ConfigError(f"initial must be 'static', 'rest' or a State, found {initial!r}",
