@@ -26,7 +26,7 @@ class SignalTableError(PtoidError, ValueError):
 
 
 def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",),
-                          source: str = "signal table") -> float:
+                          source: str = "signal table", uniform: bool = True) -> float:
     """Check a signal table and return its sample rate, Hz.
 
     Parameters
@@ -37,6 +37,8 @@ def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",
         Canonical channels that must be present and hold at least two finite values.
     source : str
         Name used in messages (the file).
+    uniform : bool
+        Require a uniform time grid (else only increasing times).
 
     Raises
     ------
@@ -73,7 +75,7 @@ def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",
         raise SignalTableError(f"{source}: 'time' is not increasing at row {i + 1} "
                                f"({t[i]} s then {t[i + 1]} s)")
     med = float(np.median(dt))
-    if np.max(np.abs(dt - med)) > 1e-6 * med + 1e-9:
+    if uniform and np.max(np.abs(dt - med)) > 1e-6 * med + 1e-9:
         i = int(np.argmax(np.abs(dt - med)))
         raise SignalTableError(f"{source}: 'time' is not a uniform grid (step {dt[i]} s at "
                                f"row {i + 1}, median {med} s); ingest it with `ptoid ingest` "

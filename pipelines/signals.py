@@ -186,7 +186,11 @@ def signal_map_from_dict(data: dict[str, Any], source: str = "<dict>",
         if ch.scale == 0:
             raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
         if unit is not None:
-            si_factor(unit, ch.quantity, where=f"{where}.unit")
+            try:
+                si_factor(unit, ch.quantity, where=f"{where}.unit")
+            except ConfigError as exc:
+                raise ConfigError(str(exc).split(": ", 1)[1], field=f"{where}.unit",
+                                  source=source) from None
         out[name] = ch
 
     def paths(v: Any, where: str) -> tuple[str, ...]:

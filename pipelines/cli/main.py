@@ -24,6 +24,9 @@ COMMANDS: tuple[str, ...] = (
     "fleet",
     "sweep",
     "fatigue",
+    "ingest",
+    "channels",
+    "init_signals",
 )
 
 

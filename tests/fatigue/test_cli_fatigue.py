@@ -42,9 +42,11 @@ def test_report_matches_library(table, name):
     assert (d / "f.png").stat().st_size > 10_000
 
 
-def test_recording_needs_ingestion(tmp_path, capsys):
+def test_recording_needs_a_channel_map(tmp_path, capsys):
+    (tmp_path / "x.blf").write_bytes(b"")
     assert main(["fatigue", str(tmp_path / "x.blf"), "--json", str(tmp_path / "o.json")]) == 2
-    assert "needs the ingestion layer (issue 3)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "needs a channel map" in err and "--signals" in err and "Traceback" not in err
 
 
 def test_missing_channel(table, capsys):

@@ -1,0 +1,64 @@
+"""``ptoid ingest RECORDING --signals MAP --out signals.parquet``: recording → signal table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from pipelines.ingest import ingest
+from pipelines.signals import load_signal_map
+from sim.errors import ConfigError
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``ingest`` sub-command."""
+    p = subparsers.add_parser(
+        "ingest", help="read a CAN/MCAP/table recording into the canonical signal table",
+        description="Decode a recording through a channel map (signals.toml), convert to SI, "
+        "refer to the p.t.o. shaft and resample onto a uniform grid; writes the table and "
+        "an ingest report.")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--signals", required=True, metavar="MAP", help="channel map signals.toml")
+    p.add_argument("--dbc", action="append", default=[], metavar="FILE",
+                   help="DBC file (repeatable; replaces the map's dbc list)")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="signal table: .parquet or .csv")
+    p.add_argument("--report", metavar="FILE.json",
+                   help="ingest report (default: OUT with .report.json)")
+    p.add_argument("--rate", type=float, default=None, help="output rate, Hz")
+    p.add_argument("--salvage", action="store_true",
+                   help="read what is readable from a damaged file (the report says what "
+                   "was lost)")
+    p.set_defaults(func=run)
+
+
+def write_table(df: Any, out: Path) -> None:
+    """Write a signal table by suffix, atomically (temporary name, then rename)."""
+    suffix = out.suffix.lower()
+    if suffix not in (".parquet", ".csv"):
+        raise ConfigError(f"output must end in .parquet or .csv, found {out.name!r}",
+                          field="--out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    if suffix == ".parquet":
+        df.to_parquet(tmp, index=False)
+    else:
+        df.to_csv(tmp, index=False)
+    tmp.replace(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Ingest and write."""
+    smap = load_signal_map(args.signals)
+    if args.dbc:
+        smap = smap.with_dbc(args.dbc)
+    res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate)
+    out = Path(args.out)
+    write_table(res.table, out)
+    rep = Path(args.report) if args.report else out.with_name(out.stem + ".report.json")
+    rep.write_text(json.dumps(res.report.to_dict(), indent=1, default=str))
+    print(res.report.summary())
+    print(f"wrote {out} and {rep}")
+    return 0

@@ -1,0 +1,312 @@
+"""The ingest step: a recording plus a channel map → the canonical signal table.
+
+CAN logs (BLF, ASC, candump, TRC, python-can CSV, MF4) are read into a
+:class:`~pipelines.io.frames.FrameTable` and decoded with the map's DBC(s); MCAP files and
+CSV/Parquet DAQ exports give their signals directly. Each mapped source is converted to SI,
+referred to the reference shaft, checked for timestamp problems and resampled (gap-aware,
+anti-aliased) onto one uniform grid. Everything that happened goes into the
+:class:`IngestReport`.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ident.signal_table import validate_signal_table
+from pipelines.io.frames import ReadReport, RecordingError, SignalSeries
+from pipelines.resample import anti_alias, check_times, clean_order, resample
+from pipelines.signals import SignalMap, load_signal_map
+from sim.errors import ConfigError
+
+CAN_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4")
+TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
+MCAP_SUFFIXES = (".mcap",)
+#: default longest interpolated gap, in median source intervals
+GAP_INTERVALS = 3.0
+
+
+def recording_kind(path: str | os.PathLike[str]) -> str:
+    """"can", "mcap" or "table" from the file name (``.gz`` looked through); python-can
+    CSV logs are told from DAQ tables by their header."""
+    p = Path(path)
+    name = p.name.lower()
+    if name.endswith(".gz"):
+        name = name[:-3]
+    suffix = Path(name).suffix
+    if suffix in CAN_SUFFIXES:
+        return "can"
+    if suffix in MCAP_SUFFIXES:
+        return "mcap"
+    if suffix == ".csv":
+        try:
+            import gzip
+
+            opener = gzip.open if p.name.lower().endswith(".gz") else open
+            with opener(p, "rt", encoding="utf-8", errors="replace") as fh:  # type: ignore[operator]
+                head = fh.readline().strip().lower()
+        except OSError:
+            head = ""
+        if head.startswith("timestamp,arbitration_id"):
+            return "can"
+        return "table"
+    if suffix in TABLE_SUFFIXES:
+        return "table"
+    raise RecordingError(
+        f"No read support for unknown log format {suffix or p.name!r} (file {p}); supported: "
+        f"{', '.join(CAN_SUFFIXES + MCAP_SUFFIXES + TABLE_SUFFIXES)} (also .gz)")
+
+
+@dataclass
+class ChannelReport:
+    """What happened to one mapped channel."""
+
+    channel: str
+    source: str
+    unit: str
+    factor: float
+    times: dict[str, float | int]
+    valid_share: float
+    not_available: int = 0
+    errors: int = 0
+    source_addresses: list[int] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"channel": self.channel, "source": self.source, "unit": self.unit,
+                "factor_to_si": self.factor, **self.times, "valid_share": self.valid_share,
+                "not_available": self.not_available, "errors": self.errors,
+                "source_addresses": self.source_addresses}
+
+
+@dataclass
+class IngestReport:
+    """The ingest report: reader counts, per-channel checks, the grid."""
+
+    source: str
+    kind: str
+    reader: ReadReport
+    channels: list[ChannelReport]
+    rate_hz: float
+    samples: int
+    start_time_utc: str | None
+    unknown: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"source": self.source, "kind": self.kind, "reader": self.reader.to_dict(),
+                "rate_hz": self.rate_hz, "samples": self.samples,
+                "start_time_utc": self.start_time_utc,
+                "channels": [c.to_dict() for c in self.channels], "unknown": self.unknown,
+                "warnings": list(self.warnings)}
+
+    def summary(self) -> str:
+        """A few readable lines."""
+        r = self.reader
+        lines = [f"{self.source}: {self.kind}, {r.frames:,} frames/messages read, "
+                 f"{self.samples:,} samples at {self.rate_hz:g} Hz"
+                 + (f", start {self.start_time_utc}" if self.start_time_utc else "")]
+        if r.garbled:
+            lines.append(f"  {len(r.garbled)} garbled line(s)/record(s), first at "
+                         f"{r.garbled[0][0]}: {r.garbled[0][1]!r}")
+        if r.truncated_at is not None:
+            lines.append(f"  file ends inside a record at byte {r.truncated_at}")
+        if r.damage:
+            lines.append(f"  damage: {r.damage}")
+        for c in self.channels:
+            t = c.times
+            lines.append(
+                f"  {c.channel:<12s} ← {c.source:<28s} {t['samples']:>9,} samples "
+                f"{t['rate_hz']:9.2f} Hz, valid {c.valid_share:6.1%}"
+                + (f", {t['non_monotonic']} non-monotonic" if t["non_monotonic"] else "")
+                + (f", {t['duplicates']} duplicate times" if t["duplicates"] else "")
+                + (f", {t['clock_jumps']} clock jumps" if t["clock_jumps"] else "")
+                + (f", {c.not_available} not available" if c.not_available else "")
+                + (f", {c.errors} error values" if c.errors else ""))
+        if self.unknown:
+            n = sum(self.unknown.values())
+            lines.append(f"  {n:,} frames of {len(self.unknown)} id(s) not in the DBC")
+        lines.extend(f"  warning: {w}" for w in self.warnings)
+        return "\n".join(lines)
+
+
+@dataclass
+class IngestResult:
+    """The signal table and its report."""
+
+    table: pd.DataFrame
+    report: IngestReport
+
+
+def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
+                  ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool]:
+    names = smap.sources
+    if kind == "can":
+        from pipelines.io.can.dbc import CanDecoder
+        from pipelines.io.can.registry import read_frames
+
+        if not smap.dbc and not smap.dbc_per_bus:
+            raise ConfigError("a CAN recording needs a DBC: give dbc = [...] in the channel "
+                              "map or --dbc FILE", field="dbc", source=smap.source)
+        frames, rep = read_frames(path, salvage=salvage)
+        dbc: Any = dict(smap.dbc_per_bus) if smap.dbc_per_bus else list(smap.dbc)
+        if smap.dbc_per_bus and smap.dbc:
+            dbc = {**{b: list(v) for b, v in smap.dbc_per_bus.items()}, "*": list(smap.dbc)}
+        dec = CanDecoder(dbc)
+        series = dec.decode(frames, names)
+        unknown = {f"0x{k:X}" if isinstance(k, int) else str(k): int(v)
+                   for k, v in dict(dec.unknown_ids(frames)).items()}
+        return series, rep, unknown, bool(frames.absolute)
+    if kind == "mcap":
+        from pipelines.io.mcap_io import read_mcap
+
+        series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
+        # MCAP log and publish times are ns since the Unix epoch by the format's convention
+        return series, rep, {}, True
+    from pipelines.io.table import read_table
+
+    series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage)
+    return series, rep, {}, rep.start_time_ns is not None
+
+
+def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[str], *,
+           salvage: bool = False, rate_hz: float | None = None) -> IngestResult:
+    """Read a recording through a channel map into the canonical signal table.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The recording.
+    signals : SignalMap or path
+        The channel map (``signals.toml``).
+    salvage : bool
+        Return what is readable from a damaged file (the report says what was lost) instead
+        of raising.
+    rate_hz : float, optional
+        Output rate, Hz (overrides the map's ``[resample] rate_hz``).
+
+    Returns
+    -------
+    IngestResult
+        ``table``: ``time`` (s from the start), the mapped channels in SI units and
+        ``valid_<channel>`` flags; ``table.attrs`` holds ``start_time_utc``, ``source`` and
+        ``rate_hz``. ``report``: the :class:`IngestReport`.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise RecordingError(f"{p}: no such file")
+    smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
+    kind = recording_kind(p)
+    series, rep, unknown, absolute = _read_sources(p, kind, smap, salvage)
+    warnings: list[str] = []
+    prepared = []
+    for ch in smap.channels.values():
+        if ch.source not in series:
+            raise ConfigError(f"the reader returned no source {ch.source!r}",
+                              field=f"channels.{ch.name}.source", source=smap.source)
+        s = series[ch.source]
+        t, v = np.asarray(s.time, dtype=np.int64), np.asarray(s.value, dtype=float)
+        flag = s.flag
+        sas: list[int] = []
+        if s.source_address is not None and len(s):
+            sa = np.asarray(s.source_address)
+            sas = sorted(int(x) for x in np.unique(sa))
+            if ch.source_address is not None:
+                keep = sa == ch.source_address
+                if not np.any(keep):
+                    raise ConfigError(
+                        f"source address {ch.source_address} never sends {ch.source!r}; "
+                        f"senders seen: {', '.join(f'0x{x:02X}' for x in sas)}",
+                        field=f"channels.{ch.name}.source_address", source=smap.source)
+                t, v = t[keep], v[keep]
+                flag = None if flag is None else np.asarray(flag)[keep]
+            elif len(sas) > 1:
+                raise ConfigError(
+                    f"{ch.source!r} comes from several J1939 senders "
+                    f"({', '.join(f'0x{x:02X}' for x in sas)}); pick one with "
+                    "source_address = ...", field=f"channels.{ch.name}.source_address",
+                    source=smap.source)
+        if t.size < 2:
+            raise RecordingError(f"{p}: source {ch.source!r} (channel {ch.name!r}) has "
+                                 f"{t.size} sample(s); at least two are needed")
+        factor = ch.si_factor(s.unit)
+        checks = check_times(t)
+        if checks.non_monotonic or checks.duplicates:
+            warnings.append(f"{ch.name}: {checks.non_monotonic} non-monotonic step(s) and "
+                            f"{checks.duplicates} duplicate timestamp(s) in {ch.source!r}; "
+                            "samples put in time order, the first of equal times kept")
+        if checks.clock_jumps:
+            warnings.append(f"{ch.name}: {checks.clock_jumps} clock jump(s) (steps over 20 "
+                            f"median intervals, longest {checks.longest_gap_ns / 1e9:.3f} s); "
+                            "the gaps stay NaN")
+        t, v = clean_order(t, v * factor)
+        na = int(np.count_nonzero(np.asarray(flag) == 1)) if flag is not None else 0
+        er = int(np.count_nonzero(np.asarray(flag) == 2)) if flag is not None else 0
+        prepared.append((ch, s, t, v, checks, factor, na, er, sas))
+    torque_like = [x for x in prepared if x[0].name == "torque"] or prepared
+    rate = rate_hz or smap.rate_hz or torque_like[0][4].rate_hz
+    if not (rate and np.isfinite(rate) and rate > 0):
+        raise RecordingError(f"{p}: cannot tell the sample rate; set [resample] rate_hz")
+    t_start = min(int(x[2][0]) for x in prepared)
+    t_end = max(int(x[2][-1]) for x in prepared)
+    n = int(np.floor((t_end - t_start) * rate / 1e9)) + 1
+    grid = t_start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
+    cols: dict[str, np.ndarray] = {"time": (grid - t_start) / 1e9}
+    reports = []
+    for ch, s, t, v, checks, factor, na, er, sas in prepared:
+        gap = (smap.max_gap_s * 1e9 if smap.max_gap_s is not None
+               else GAP_INTERVALS * max(checks.median_interval_ns, 1e9 / rate))
+        state = ch.state or s.is_state
+        if not state:
+            v = anti_alias(t, v, rate, gap)
+        vals, valid = resample(t, v, grid, max_gap=gap, state=state)
+        cols[ch.name] = vals
+        cols[f"valid_{ch.name}"] = valid
+        reports.append(ChannelReport(ch.name, ch.source, ch.unit or s.unit, factor,
+                                     checks.to_dict(), float(np.mean(valid)), na, er, sas))
+    table = pd.DataFrame(cols)
+    start_abs = None
+    if absolute or rep.start_time_ns is not None:
+        start_abs = dt.datetime.fromtimestamp(t_start / 1e9, tz=dt.UTC).isoformat()
+    table.attrs.update({"source": str(p), "rate_hz": float(rate),
+                        "start_time_utc": start_abs, "start_time_ns": int(t_start)})
+    report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
+                          warnings)
+    return IngestResult(table, report)
+
+
+def read_signal_table(path: str | os.PathLike[str],
+                      signals: SignalMap | str | os.PathLike[str] | None = None,
+                      required: tuple[str, ...] = ("torque",),
+                      uniform: bool = True) -> pd.DataFrame:
+    """A signal table from a recording (with a channel map) or a saved table.
+
+    Without ``signals``, ``path`` must be a CSV/Parquet signal table with ``time`` and the
+    ``required`` channels already (as ``ptoid ingest`` writes; ``uniform=False`` accepts any
+    increasing time column); with it, the recording is ingested.
+    """
+    p = Path(path)
+    if signals is not None:
+        return ingest(p, signals).table
+    if not p.exists():
+        raise RecordingError(f"{p}: no such file")
+    kind = recording_kind(p)
+    if kind != "table":
+        raise ConfigError(f"{p}: reading a {kind.upper()} recording needs a channel map: "
+                          "give --signals signals.toml (see `ptoid init-signals`)",
+                          field="--signals")
+    name = p.name.lower()
+    try:
+        df = pd.read_parquet(p) if name.endswith((".parquet", ".pq")) else pd.read_csv(p)
+    except Exception as exc:  # pandas/pyarrow raise many types for a bad file
+        raise RecordingError(f"{p}: cannot read the table ({type(exc).__name__}: {exc})"
+                             ) from None
+    validate_signal_table(df, required=required, source=str(p), uniform=uniform)
+    return df
