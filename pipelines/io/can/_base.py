@@ -1,0 +1,228 @@
+"""Common machinery of the CAN log readers: chunking, channel names, reports, damage.
+
+A format reader subclasses :class:`CanLogReader` and implements :meth:`CanLogReader._blocks`,
+a generator of :class:`FrameTable` blocks of any size in file order. The base class re-cuts
+the blocks into chunks of exactly ``chunk_frames`` frames (the last one shorter), keeps one
+channel list per file (names in order of first appearance, so every chunk's ``channels`` is a
+prefix of the next one's) and fills the :class:`ReadReport`.
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+from collections.abc import Callable, Iterator
+from typing import IO
+
+import numpy as np
+
+from pipelines.io.frames import FrameTable, ReadReport, RecordingError
+
+from . import _scan
+
+#: Bytes of text handed to a scanner at once (whole lines).
+TEXT_BLOCK = 8 << 20
+#: Characters of a garbled line kept in the report.
+EXCERPT = 80
+
+
+class CanLogReader:
+    """Iterator over the frames of one CAN log file, chunk by chunk.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The log file (``.gz`` for a gzip-compressed one).
+    chunk_frames : int
+        Frames per yielded :class:`FrameTable` (the last one may be shorter).
+    salvage : bool
+        False: damage (garbled lines, truncation, corrupt containers) raises
+        :class:`RecordingError` naming the file and the place. True: read everything
+        readable and record what was lost in :attr:`report`.
+
+    Attributes
+    ----------
+    report : ReadReport
+        Filled while iterating; complete once the iterator is exhausted.
+    """
+
+    #: Format name used in messages.
+    format_name = "CAN log"
+
+    def __init__(self, path: str | os.PathLike[str], *, chunk_frames: int = 1_000_000,
+                 salvage: bool = False) -> None:
+        if chunk_frames < 1:
+            raise ValueError(f"chunk_frames must be at least 1, got {chunk_frames}")
+        self.path = os.fspath(path)
+        if not os.path.isfile(self.path):
+            raise RecordingError(f"{self.path}: no such file")
+        self.chunk_frames = int(chunk_frames)
+        self.salvage = bool(salvage)
+        self.report = ReadReport(source=self.path)
+        self.absolute = False
+        self._names: list[str] = []
+        self._index: dict[object, int] = {}
+        self._iter: Iterator[FrameTable] | None = None
+
+    # -- iteration -------------------------------------------------------------------------
+    def __iter__(self) -> CanLogReader:
+        return self
+
+    def __next__(self) -> FrameTable:
+        if self._iter is None:
+            self._iter = self._chunks()
+        return next(self._iter)
+
+    def read_all(self) -> FrameTable:
+        """Every frame of the file in one table (ignores ``chunk_frames``)."""
+        parts = list(self._blocks())
+        if not parts:
+            t = FrameTable.empty(source=self.path)
+            t.absolute = self.absolute
+            return t
+        return FrameTable.concat(parts) if len(parts) > 1 else parts[0]
+
+    def _chunks(self) -> Iterator[FrameTable]:
+        n = self.chunk_frames
+        pending: list[FrameTable] = []
+        have = 0
+        for block in self._blocks():
+            if not len(block):
+                continue
+            pending.append(block)
+            have += len(block)
+            while have >= n:
+                table = FrameTable.concat(pending) if len(pending) > 1 else pending[0]
+                yield _rows(table, 0, n) if len(table) > n else table
+                rest = _rows(table, n, len(table))
+                pending = [rest] if len(rest) else []
+                have = len(rest)
+        if have:
+            yield FrameTable.concat(pending) if len(pending) > 1 else pending[0]
+
+    def _blocks(self) -> Iterator[FrameTable]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # -- helpers for the format modules ------------------------------------------------------
+    def _open_binary(self) -> IO[bytes]:
+        if self.path.lower().endswith(".gz"):
+            return gzip.open(self.path, "rb")
+        return open(self.path, "rb")
+
+    def _channel_index(self, keys: np.ndarray, name_of: Callable[[int, int], str]
+                       ) -> np.ndarray:
+        """Map per-frame channel keys to indices of the file's channel list.
+
+        ``name_of(key, first_row)`` gives the normalised name of a key (called once per
+        distinct key per block).
+        """
+        if keys.size == 0:
+            return np.zeros(0, np.int16)
+        uniq, first, inv = np.unique(keys, return_index=True, return_inverse=True)
+        lut = np.empty(uniq.size, np.int16)
+        for j, (k, row) in enumerate(zip(uniq.tolist(), first.tolist(), strict=True)):
+            idx = self._index.get(k)
+            if idx is None:
+                name = name_of(int(k), int(row))
+                if name in self._names:
+                    idx = self._names.index(name)
+                else:
+                    idx = len(self._names)
+                    self._names.append(name)
+                self._index[k] = idx
+            lut[j] = idx
+        return lut[inv.reshape(-1)]
+
+    def _table(self, n: int, ts: np.ndarray, chan_idx: np.ndarray, ident: np.ndarray,
+               flags: np.ndarray, dlc: np.ndarray, data: np.ndarray) -> FrameTable:
+        """A block from scanner outputs (first ``n`` rows), copied to compact arrays."""
+        fl = flags[:n]
+        d = data[:n]
+        width = 64 if n and (np.any(fl & _scan.F_FD) or int(dlc[:n].max()) > 8) else 8
+        table = FrameTable(
+            timestamp=ts[:n].copy(), channel=chan_idx[:n].astype(np.int16),
+            arbitration_id=ident[:n].astype(np.uint32),
+            is_extended=(fl & _scan.F_EXT) != 0, is_fd=(fl & _scan.F_FD) != 0,
+            is_remote=(fl & _scan.F_REMOTE) != 0, is_error=(fl & _scan.F_ERROR) != 0,
+            dlc=dlc[:n].copy(), data=np.ascontiguousarray(d[:, :width]),
+            channels=tuple(self._names), absolute=self.absolute, source=self.path)
+        self.report.frames += n
+        return table
+
+    def _garbled(self, where: int, excerpt: bytes, what: str, *, line: bool = True) -> None:
+        """Record (salvage) or raise for one unreadable line/record."""
+        text = excerpt[:EXCERPT].decode("latin-1").rstrip("\r\n")
+        if not self.salvage:
+            place = f"line {where}" if line else f"byte {where}"
+            raise RecordingError(
+                f"{self.path}, {place}: {what}: {text!r}. The file is damaged or not a "
+                f"{self.format_name} file; pass salvage=True (ptoid ingest --salvage) to "
+                f"read the rest and list what was lost in the report")
+        self.report.garbled.append((int(where), text))
+
+    def _damage(self, what: str) -> None:
+        """Record (salvage) or raise for damage that loses a part of the file."""
+        if not self.salvage:
+            raise RecordingError(
+                f"{self.path}: {what}. Pass salvage=True (ptoid ingest --salvage) to read "
+                f"everything readable; the report then says what was lost")
+        self.report.damage = (self.report.damage + "; " if self.report.damage else "") + what
+
+
+class TextLogReader(CanLogReader):
+    """Base of the line-oriented formats: feeds blocks of whole lines to a scanner."""
+
+    def _text_blocks(self) -> Iterator[tuple[np.ndarray, int, int, bool]]:
+        """(bytes as uint8, byte offset of the block, number of its first line, is_last).
+
+        Blocks end on a line end, except the last one when the file does not end with one.
+        """
+        offset = 0
+        line0 = 1
+        rest = b""
+        with self._open_binary() as f:
+            while True:
+                chunk = f.read(TEXT_BLOCK)
+                if not chunk:
+                    if rest:
+                        yield np.frombuffer(rest, np.uint8), offset, line0, True
+                    return
+                buf = rest + chunk if rest else chunk
+                cut = buf.rfind(b"\n")
+                if cut < 0:
+                    rest = buf
+                    continue
+                block = np.frombuffer(buf, np.uint8, count=cut + 1)
+                yield block, offset, line0, False
+                line0 += int(np.count_nonzero(block == 10))
+                offset += cut + 1
+                rest = buf[cut + 1:]
+
+    def _handle_garbled(self, block: np.ndarray, offset: int, line0: int, last: bool,
+                        g_line: np.ndarray, g_off: np.ndarray, ng: int) -> None:
+        for j in range(ng):
+            s = int(g_off[j])
+            e = s
+            while e < block.size and block[e] != 10:
+                e += 1
+            if last and e == block.size and j == ng - 1:
+                self.report.truncated_at = offset + s
+                what = "the file ends inside this line (cut short?)"
+            else:
+                what = f"cannot read this line as a {self.format_name} frame"
+            self._garbled(line0 + int(g_line[j]), block[s:e].tobytes(), what)
+
+
+def _rows(t: FrameTable, a: int, b: int) -> FrameTable:
+    """Rows ``a:b`` of a table (views, no copy)."""
+    return FrameTable(t.timestamp[a:b], t.channel[a:b], t.arbitration_id[a:b],
+                      t.is_extended[a:b], t.is_fd[a:b], t.is_remote[a:b], t.is_error[a:b],
+                      t.dlc[a:b], t.data[a:b], t.channels, t.absolute, t.source)
+
+
+def line_count(block: np.ndarray) -> int:
+    """Lines in a block (a last line without a line end counts)."""
+    n = int(np.count_nonzero(block == 10))
+    if block.size and block[-1] != 10:
+        n += 1
+    return n
