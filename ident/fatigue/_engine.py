@@ -50,6 +50,8 @@ def _outputs(cap: int) -> tuple[np.ndarray, ...]:
 
 
 _NO_TIME = np.zeros(1)
+_BIG = 1 << 18  # entries (2 MiB of float64)
+_HUGE = 1 << 22
 
 
 class Engine:
@@ -78,6 +80,7 @@ class Engine:
         self.n_samples = 0
         self.has_time: bool | None = None
         self.done: list[RawSegment] = []
+        self._scratch = K.scratch()  # per engine: the kernels release the GIL
         self._new_live()
 
     # -- live segment -------------------------------------------------------------------
@@ -96,6 +99,12 @@ class Engine:
         if need <= cap and not force:
             return arrs
         new = max(2 * cap, need) if need > cap else cap
+        if new >= _BIG:
+            # Large buffers get at least _HUGE entries (32 MiB): glibc then always maps them
+            # afresh (huge-page backed with numpy's madvise) instead of carving them from a
+            # heap it trims on every free, which re-faults every 4 KiB page on the next call
+            # (+4 ms per 1e6 samples measured). Untouched capacity costs address space only.
+            new = max(new, _HUGE)
         out = []
         for a in arrs:
             b = np.empty(new, a.dtype)
@@ -119,8 +128,8 @@ class Engine:
         has_t = t is not None
         tt = t if has_t else _NO_TIME
         if self.hysteresis == 0.0:
-            K.scan_exact(x, tt, has_t, offset, self._code, self._si, self._sf,  # type: ignore[call-arg]
-                         *self._stk, *self._out, *K.scratch(n, has_t))
+            K.scan_exact(x, tt, has_t, offset, self._code, self._si, self._sf,
+                         *self._stk, *self._out, *self._scratch)  # type: ignore[call-arg]
         else:
             K.scan(x, tt, has_t, offset, self.hysteresis, self._code, self._si, self._sf,
                    *self._stk, *self._out)
@@ -176,10 +185,10 @@ class Engine:
         if n == 0:
             return
         offset = self.n_samples
-        finite = np.isfinite(x)
-        if finite.all():
+        if K.all_finite(x):
             self._scan(x, t, offset)
         else:
+            finite = np.isfinite(x)
             inf = np.isinf(x)
             if inf.any():
                 k = int(np.argmax(inf))

@@ -44,7 +44,7 @@ KIND_CLOSED = 1
 KIND_REPEATED = 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def scan(x, t, has_t, offset, h, method, si, sf, sv, sidx, st,
          ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
     """Feed finite samples ``x`` (global indices start at ``offset``) through the detector.
@@ -204,7 +204,7 @@ def scan(x, t, has_t, offset, h, method, si, sf, sv, sidx, st,
     si[I_NOUT] = nout
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st,
            ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
     """Push ``m`` turning points onto the rainflow stack, emitting the cycles they close."""
@@ -271,20 +271,148 @@ def _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st,
     si[I_NOUT] = nout
 
 
-@njit(cache=True)
+BLOCK = 4096  # samples per phase-1 block: the turning-point staging buffer stays in L1/L2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def all_finite(x):  # pragma: no cover
+    """True if no sample is NaN or infinite (bit test on the exponent; vectorises)."""
+    b = x.view(np.int64)
+    e = 0x7FF0000000000000
+    bad = 0
+    for k in range(b.shape[0]):
+        bad |= (b[k] & e) == e
+    return bad == 0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _reversals(x, t, has_t, k, k1, offset, pv, d, rv, ri, rt, m):  # pragma: no cover
+    """Stage the reversal candidates of samples ``x[k:k1]`` (previous sample value ``pv``,
+    last non-zero slope sign ``d``) into ``rv``/``ri``/``rt`` from position ``m``.
+
+    Sample ``k-1`` is a turning point when the last non-zero slope before it and the slope
+    after it have opposite signs (so on a plateau it is the plateau's last sample). Every
+    candidate is written and kept only by advancing ``m``: no data-dependent branch. A block
+    without a zero slope takes a lighter loop; one with a plateau is redone by the general one.
+    Returns the new ``m`` and ``d``.
+    """
+    m0 = m
+    if d != 0:
+        up0 = d > 0
+        up = up0
+        flat = False
+        v = pv
+        if has_t:
+            for j in range(k, k1):
+                xv = x[j]
+                diff = xv - v
+                u = diff > 0.0
+                rv[m] = v
+                ri[m] = offset + j - 1
+                rt[m] = t[j - 1]
+                m += u != up
+                flat |= diff == 0.0
+                up = u
+                v = xv
+        else:
+            for j in range(k, k1):
+                xv = x[j]
+                diff = xv - v
+                u = diff > 0.0
+                rv[m] = v
+                ri[m] = offset + j - 1
+                m += u != up
+                flat |= diff == 0.0
+                up = u
+                v = xv
+        if not flat:
+            return m, (1 if up else -1)
+        m = m0
+    v = pv
+    for j in range(k, k1):
+        xv = x[j]
+        diff = xv - v
+        dk = (diff > 0.0) - (diff < 0.0)
+        rv[m] = v
+        ri[m] = offset + j - 1
+        if has_t:
+            rt[m] = t[j - 1]
+        m += d * dk < 0
+        d = dk if dk != 0 else d
+        v = xv
+    return m, d
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _astm(rv, ri, rt, m, has_t, si, sv, sidx, st,
+          ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
+    """ASTM three-point stack over ``m`` staged turning points (same cycles as :func:`_stack`).
+
+    The new point ``p`` is compared with the top two entries, held in registers (``s1`` on
+    top, ``s2`` below); it is pushed once no more cycle closes, so the stack array is written
+    once per turning point and read only after a pop.
+    """
+    top = si[I_TOP]
+    base = si[I_BASE]
+    nout = si[I_NOUT]
+    s1 = sv[top - 1] if top >= 1 else 0.0
+    i1 = sidx[top - 1] if top >= 1 else 0
+    s2 = sv[top - 2] if top >= 2 else 0.0
+    i2 = sidx[top - 2] if top >= 2 else 0
+    for j in range(m):
+        p = rv[j]
+        pi = ri[j]
+        while top - base >= 2:
+            if abs(p - s1) < abs(s1 - s2):
+                break
+            ofv[nout] = s2
+            otv[nout] = s1
+            ofi[nout] = i2
+            oti[nout] = i1
+            if has_t:
+                oft[nout] = st[top - 2]
+                ott[nout] = st[top - 1]
+            if top - base == 2:  # Y contains the start point: half cycle, drop the start
+                okind[nout] = 0
+                nout += 1
+                base += 1
+                break
+            okind[nout] = 1
+            nout += 1
+            top -= 2
+            s1 = sv[top - 1]
+            i1 = sidx[top - 1]
+            if top >= 2:
+                s2 = sv[top - 2]
+                i2 = sidx[top - 2]
+        sv[top] = p
+        sidx[top] = pi
+        if has_t:
+            st[top] = rt[j]
+        top += 1
+        s2 = s1
+        i2 = i1
+        s1 = p
+        i1 = pi
+    si[I_TOP] = top
+    si[I_BASE] = base
+    si[I_NOUT] = nout
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def scan_exact(x, t, has_t, offset, method, si, sf, sv, sidx, st,
                ofv, otv, ofi, oti, oft, ott, okind, rv, ri, rt):  # pragma: no cover
     """Fast path of :func:`scan` for ``h == 0``, with identical results.
 
-    Phase 1 finds the turning points branch-free (a sample is a reversal when the last
-    non-zero slope before it and the slope after it have opposite signs; on a plateau the
-    reversal is its last sample); phase 2 runs the rainflow stack over them. The last sample
-    of a chunk stays pending (``F_CAND``) until the next sample or :func:`finish`.
-    ``rv``/``ri``/``rt`` are scratch buffers of at least ``len(x) + 1`` (``rt`` only with time).
+    Block by block (at most ``len(rv) - 1`` samples), phase 1 stages the turning points
+    branch-free (:func:`_reversals`) and phase 2 runs the rainflow stack over them
+    (:func:`_astm` for the ASTM method, :func:`_stack` otherwise). The last sample of a chunk
+    stays pending (``F_CAND``) until the next sample or :func:`finish`. ``rv``/``ri``/``rt``
+    are staging buffers of at least 2 entries (``rt`` only used with time).
     """
     n = x.shape[0]
+    cap = rv.shape[0] - 1
     m = 0
-    k0 = 0
     d = si[I_DIR]
     if si[I_STARTED] == 0:
         si[I_STARTED] = 1
@@ -294,8 +422,6 @@ def scan_exact(x, t, has_t, offset, method, si, sf, sv, sidx, st,
         if has_t:
             rt[0] = t[0]
         m = 1
-        pv = x[0]
-        k0 = 1
     else:
         pv = sf[F_CAND]
         diff = x[0] - pv
@@ -308,38 +434,28 @@ def scan_exact(x, t, has_t, offset, method, si, sf, sv, sidx, st,
             m = 1
         if dk != 0:
             d = dk
-        pv = x[0]
-        k0 = 1
-    if has_t:
-        for k in range(k0, n):
-            xv = x[k]
-            diff = xv - pv
-            dk = (diff > 0) - (diff < 0)
-            rv[m] = pv
-            ri[m] = offset + k - 1
-            rt[m] = t[k - 1]
-            m += d * dk < 0
-            d = dk if dk != 0 else d
-            pv = xv
-    else:
-        for k in range(k0, n):
-            xv = x[k]
-            diff = xv - pv
-            dk = (diff > 0) - (diff < 0)
-            rv[m] = pv
-            ri[m] = offset + k - 1
-            m += d * dk < 0
-            d = dk if dk != 0 else d
-            pv = xv
+    k = 1
+    while True:
+        k1 = min(n, k + cap - m)
+        if k1 > k:
+            m, d = _reversals(x, t, has_t, k, k1, offset, x[k - 1], d, rv, ri, rt, m)
+        if method == 1:
+            _astm(rv, ri, rt, m, has_t, si, sv, sidx, st, ofv, otv, ofi, oti, oft, ott, okind)
+        else:
+            _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st,
+                   ofv, otv, ofi, oti, oft, ott, okind)
+        m = 0
+        k = k1
+        if k >= n:
+            break
     si[I_DIR] = d
     sf[F_CAND] = x[n - 1]
     si[I_CAND] = offset + n - 1
     if has_t:
         sf[F_CAND_T] = t[n - 1]
-    _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st, ofv, otv, ofi, oti, oft, ott, okind)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def finish(method, has_t, si, sf, sv, sidx, st,
            ofv, otv, ofi, oti, oft, ott, okind):  # pragma: no cover
     """End the segment: push the last extreme and emit the live stack as residue pairs."""
@@ -367,7 +483,7 @@ def finish(method, has_t, si, sf, sv, sidx, st,
         si[I_NOUT] = nout
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def range_pair_pass(v, keep):  # pragma: no cover
     """One ASTM range-pair pass over turning points ``v``.
 
@@ -400,19 +516,9 @@ def range_pair_pass(v, keep):  # pragma: no cover
     return pairs[:npairs]
 
 
-_SCRATCH: list[np.ndarray] = [np.empty(0), np.empty(0, np.int64), np.empty(0)]
-
-
-def scratch(n: int, has_t: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Reusable staging buffers for :func:`scan_exact` (kernels hold the GIL, so one user)."""
-    if _SCRATCH[0].shape[0] < n + 1:
-        cap = max(n + 1, 2 * _SCRATCH[0].shape[0])
-        _SCRATCH[0] = np.empty(cap)
-        _SCRATCH[1] = np.empty(cap, np.int64)
-        _SCRATCH[2] = np.empty(0)
-    if has_t and _SCRATCH[2].shape[0] < n + 1:
-        _SCRATCH[2] = np.empty(_SCRATCH[0].shape[0])
-    return _SCRATCH[0], _SCRATCH[1], (_SCRATCH[2] if has_t else _SCRATCH[0][:1])
+def scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Staging buffers of one block for :func:`scan_exact` (value, index, time)."""
+    return np.empty(BLOCK + 1), np.empty(BLOCK + 1, np.int64), np.empty(BLOCK + 1)
 
 
 def new_state() -> tuple[np.ndarray, np.ndarray]:

@@ -74,6 +74,11 @@ def repeated_residue_pairs(
     return out[0][:m][closed], out[1][:m][closed], ri[pos_f], ri[pos_t], rt[pos_f], rt[pos_t]
 
 
+def _segment_ids(n: int, sid: int) -> np.ndarray:
+    """``n`` copies of segment id ``sid`` (zeros come lazily zeroed from the allocator)."""
+    return np.zeros(n, np.int64) if sid == 0 else np.full(n, sid, np.int64)
+
+
 def cycles_from_segments(
     segments: list[RawSegment],
     *,
@@ -104,13 +109,13 @@ def cycles_from_segments(
                 np.concatenate((kind, np.full(m, K.KIND_REPEATED, np.int8))),
                 np.concatenate((count, np.ones(m))),
             ]
-        parts.append(np.full(parts[0].shape[0], sid, np.int64))
+        parts.append(_segment_ids(parts[0].shape[0], sid))
         for j, p in enumerate(parts):
             cols[j].append(p)
         res_parts[0].append(seg.residue_v)
         res_parts[1].append(seg.residue_i)
         res_parts[2].append(seg.residue_t)
-        res_parts[3].append(np.full(seg.residue_v.shape[0], sid, np.int64))
+        res_parts[3].append(_segment_ids(seg.residue_v.shape[0], sid))
     dtypes = [float, float, np.int64, np.int64, float, float, np.int8, float, np.int64]
     c = [np.concatenate(p) if len(p) > 1 else (p[0] if p else np.empty(0, d))
          for p, d in zip(cols, dtypes, strict=True)]
