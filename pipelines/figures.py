@@ -36,4 +36,8 @@ def crolla_figures(out_dir: str | Path) -> list[Path]:
                              out / "fig13_front_rear.png", column="t",
                              ylabel="shaft torque variation (N·m)",
                              title="Fig. 13: front and rear machines (three inertias)"))
+    paths.append(plot_sweeps(paper.jump_resonance(), out / "jump_resonance.png",
+                             column="twist_amp", ylabel="twist amplitude (rad)", logx=False,
+                             logy=False, xlabel="disturbing frequency Ω (Hz)",
+                             title="Section 6: jump resonance of a hardening spring"))
     return paths

@@ -147,11 +147,14 @@ def _run_sequence(cm: CompiledModel, driveline: Driveline, freqs: np.ndarray,
                               Harmonic(mean_torque, amplitude, float(freqs[0]))]
     st: State = static_state(driveline, base, cm)
     st0 = st.copy()
+    phase = 0.0
     rows = []
     ncol = kn.n_output_columns(n)
     for f in freqs:
+        # continuation keeps the load phase continuous across frequency steps, so that a
+        # step does not kick the driveline from one branch of a bistable response to the other
         exc: list[Excitation] = [Constant(mean_torque, "drive"),
-                                 Harmonic(mean_torque, amplitude, float(f))]
+                                 Harmonic(mean_torque, amplitude, float(f), phase=phase)]
         enc = encode(driveline, exc, 1.0)
         period = 1.0 / f
         spp = 200  # samples (and at least this many steps) per period
@@ -167,6 +170,8 @@ def _run_sequence(cm: CompiledModel, driveline: Driveline, freqs: np.ndarray,
         n_meas = periods * spp * decim
         out = np.zeros((n_meas // decim + 1, ncol))
         run_kernel(cm, enc, st, t1, h, n_meas, decim, out)
+        if continuation:
+            phase = (phase + 2 * math.pi * f * (t1 + n_meas * h)) % (2 * math.pi)
         w = out[:, n + i_out]
         wrel = sign * (out[:, n + j] - out[:, n + j + 1])
         tq = sign * out[:, 2 * n + j]

@@ -143,3 +143,22 @@ def fig13(frequency: np.ndarray | None = None, driveline: Driveline | None = Non
     d = front_rear() if driveline is None else driveline
     return {"front and rear machines": stepped_sine(d, f, 500.0, 100.0,
                                                     direction="up").frame}
+
+
+#: Jump-resonance settings (section 6, no figure in the paper): ν, k1, load amplitude.
+JUMP_DAMPING, JUMP_K1, JUMP_AMPLITUDE = 0.05, 2e5, 300.0
+
+
+def jump_resonance(frequency: np.ndarray | None = None) -> dict[str, pd.DataFrame]:
+    """Hardening spring (eq. 28, physical form k1 = 2e5 N·m/rad²) swept up and down: the
+    response jumps at different frequencies (section 6); ν = 0.05, T0 = 0, T = 300 N·m."""
+    from sim.elements import Hardening
+
+    f = np.linspace(2.5, 7.0, 46) if frequency is None else frequency
+    d = table1(damping_ratio=JUMP_DAMPING, elements=(Hardening(JUMP_K1),))
+    lin = table1(damping_ratio=JUMP_DAMPING)
+    return {
+        "linear": stepped_sine(lin, f, 0.0, JUMP_AMPLITUDE, direction="up").frame,
+        f"hardening k1 = {JUMP_K1:g} N·m/rad²": stepped_sine(d, f, 0.0, JUMP_AMPLITUDE,
+                                                             direction="both").frame,
+    }
