@@ -1,0 +1,608 @@
+"""Vectorised DBC decoding of a :class:`~pipelines.io.frames.FrameTable` into signals.
+
+cantools parses the DBC file(s); this module turns its model (start bit, length, byte order,
+signedness, float type, scale, offset, multiplexer ids, value tables, J1939 frame format) into
+a decoding plan per message and decodes all frames of a message at once with NumPy
+(:mod:`pipelines.io.can.bits`). No Python runs per frame.
+
+Matching frames to messages
+    Ordinary messages match by exact identifier and frame format (11/29-bit). J1939 / ISOBUS
+    messages (``VFrameFormat`` ``J1939PG``, which cantools reports as ``protocol == "j1939"``,
+    or any extended message of a DBC whose ``ProtocolType`` is ``"J1939"``) match extended
+    frames by PGN with the PDU1/PDU2 rule, whatever the priority, source address and PDU1
+    destination; the source address is kept per sample. When one scope defines a PGN in
+    several messages (different source addresses), each of those matches its own source
+    address only. Exact matches win over PGN matches.
+Several DBCs and buses
+    ``CanDecoder([a, b])`` decodes all buses with the union of the DBCs (the first DBC that
+    defines an identifier wins). ``CanDecoder({"can0": [a], "can1": [b], "*": [c]})`` decodes
+    each bus with its own DBC(s); ``"*"`` is the default for the buses not listed (without it,
+    frames on other buses are ignored and reported by :meth:`CanDecoder.unknown_ids`).
+Names
+    Signals are named ``"Message.Signal"``. A message name defined for several buses is
+    qualified with the bus key: ``"can1:EEC1.EngineSpeed"`` (qualified names are always
+    accepted).
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TypeAlias
+
+import cantools
+import numpy as np
+import pandas as pd
+from cantools.database.can import Database, Message
+
+from pipelines.io.can import j1939
+from pipelines.io.can.bits import BitField, PayloadWords, raw_to_number
+from pipelines.io.frames import FrameTable, SignalSeries
+from sim.errors import PtoidError
+
+#: Bus key of the default DBC(s) in a per-bus specification.
+DEFAULT_BUS = "*"
+
+DbcSource: TypeAlias = str | os.PathLike[str] | Database
+DbcSpec: TypeAlias = (DbcSource | Sequence[DbcSource]
+                      | Mapping[object, DbcSource | Sequence[DbcSource]])
+
+
+class DbcError(PtoidError):
+    """A DBC file is missing, unreadable or inconsistent."""
+
+
+class UnknownSignalError(PtoidError, LookupError):
+    """A requested ``"Message.Signal"`` is not defined by the DBC(s)."""
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_database(source: DbcSource, strict: bool = True) -> tuple[Database, str]:
+    """Parse one DBC (or any format cantools reads) and return it with a label for messages.
+
+    Parameters
+    ----------
+    source : str, path or cantools Database
+        The file (``.dbc``; ``.kcd``, ``.sym``, ``.arxml`` by cantools' detection) or an
+        already loaded database.
+    strict : bool
+        cantools' ``strict`` (overlapping signals, signals beyond the message length are errors).
+
+    Raises
+    ------
+    DbcError
+        The file is missing or cantools cannot parse it (the message names the file and
+        repeats what cantools said).
+    """
+    if isinstance(source, Database):
+        return source, "<cantools Database>"
+    path = Path(source)
+    if not path.exists():
+        raise DbcError(f"DBC file not found: {path}")
+    if not path.is_file():
+        raise DbcError(f"DBC path is not a file: {path}")
+    fmt = "dbc" if path.suffix.lower() == ".dbc" else None
+    try:
+        db = cantools.database.load_file(path, database_format=fmt, strict=strict)
+    except Exception as exc:  # cantools raises many types for a bad file; all mean "bad DBC"
+        what = str(exc).strip() or type(exc).__name__
+        raise DbcError(f"{path}: cantools cannot parse this DBC: {what}") from exc
+    if not isinstance(db, Database):
+        raise DbcError(f"{path}: not a CAN database (cantools read a diagnostics database)")
+    return db, str(path)
+
+
+def _is_j1939(message: Message, db: Database) -> bool:
+    if message.protocol == "j1939":
+        return True
+    if not message.is_extended_frame or db.dbc is None:
+        return False
+    attr = db.dbc.attributes.get("ProtocolType")
+    return attr is not None and str(attr.value).upper() == "J1939"
+
+
+# --------------------------------------------------------------------------- plans
+
+
+@dataclass(frozen=True)
+class _SignalPlan:
+    name: str
+    field: BitField
+    scale: float
+    offset: float
+    unit: str
+    choices: dict[int, str]
+    mux_signal: str | None
+    mux_ids: tuple[int, ...]
+    range_rule: bool
+
+
+@dataclass
+class _MessagePlan:
+    name: str
+    frame_id: int
+    is_extended: bool
+    is_j1939: bool
+    pgn: int
+    scope: str | None
+    dbc: str
+    signals: dict[str, _SignalPlan]
+    source_address: int | None = None
+    exclude_ids: tuple[int, ...] = ()
+    prefix: str = ""
+
+    def key(self, signal: str) -> str:
+        return f"{self.prefix}{self.name}.{signal}"
+
+
+@dataclass
+class _Scope:
+    name: str | None          # bus key, None for "all buses"
+    buses: frozenset[str] | None  # None: every bus (list spec) or the buses nobody else has
+    plans: list[_MessagePlan] = field(default_factory=list)
+
+
+def _signal_plans(message: Message, j1939_msg: bool) -> dict[str, _SignalPlan]:
+    out: dict[str, _SignalPlan] = {}
+    for s in message.signals:
+        bf = BitField(int(s.start), int(s.length), s.byte_order == "big_endian",
+                      bool(s.is_signed), bool(s.is_float))
+        choices = {int(k): str(v) for k, v in (s.choices or {}).items()}
+        out[s.name] = _SignalPlan(
+            s.name, bf, float(s.scale), float(s.offset), s.unit or "", choices,
+            s.multiplexer_signal, tuple(int(i) for i in (s.multiplexer_ids or ())),
+            j1939_msg and not bf.signed and not bf.is_float and j1939.has_range_rule(bf.length))
+    return out
+
+
+def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool) -> None:
+    by_id: dict[tuple[int, bool], str] = {}
+    by_name: dict[str, _MessagePlan] = {}
+    for src in sources:
+        db, label = load_database(src, strict)
+        for m in db.messages:
+            if m.is_container:
+                continue
+            fid = int(m.frame_id)
+            ext = bool(m.is_extended_frame)
+            if (fid, ext) in by_id:
+                continue  # first DBC that defines the identifier wins
+            if m.name in by_name:
+                other = by_name[m.name]
+                raise DbcError(
+                    f"message {m.name!r} is defined twice with different ids: "
+                    f"0x{other.frame_id:X} in {other.dbc} and 0x{fid:X} in {label}"
+                    + (f" (bus {scope.name!r})" if scope.name else "")
+                    + "; rename one or give each bus its own DBC")
+            is_j = _is_j1939(m, db) and ext
+            plan = _MessagePlan(m.name, fid, ext, is_j, j1939.pgn_of_id(fid) if ext else -1,
+                                scope.name, label, _signal_plans(m, is_j))
+            by_id[(fid, ext)] = m.name
+            by_name[m.name] = plan
+            scope.plans.append(plan)
+    # PGNs defined more than once: each of those messages matches its own source address.
+    per_pgn: dict[int, list[_MessagePlan]] = {}
+    for p in scope.plans:
+        if p.is_j1939:
+            per_pgn.setdefault(p.pgn, []).append(p)
+    for group in per_pgn.values():
+        if len(group) > 1:
+            for p in group:
+                p.source_address = j1939.source_address_of_id(p.frame_id)
+    # Ordinary extended messages whose id carries a J1939 PGN take their frames first.
+    for p in scope.plans:
+        if p.is_j1939:
+            p.exclude_ids = tuple(q.frame_id for q in scope.plans
+                                  if q.is_extended and not q.is_j1939 and q.pgn == p.pgn)
+
+
+# --------------------------------------------------------------------------- frame context
+
+
+class _Frames:
+    """Per-call views of a FrameTable shared by all messages (computed lazily)."""
+
+    def __init__(self, frames: FrameTable):
+        self.t = frames
+        self.ids = np.asarray(frames.arbitration_id, dtype=np.uint32)
+        self.data_ok = ~(np.asarray(frames.is_remote, bool) | np.asarray(frames.is_error, bool))
+        self._pgn: np.ndarray | None = None
+        self._scope_ok: dict[str | None, np.ndarray | None] = {}
+        n_codes = max(len(frames.channels), int(frames.channel.max()) + 1 if len(frames) else 0)
+        self.bus_names = [frames.channels[i] if i < len(frames.channels) else str(i)
+                          for i in range(n_codes)]
+
+    @property
+    def pgn(self) -> np.ndarray:
+        if self._pgn is None:
+            self._pgn = j1939.pgns(self.ids)
+        return self._pgn
+
+    def scope_ok(self, scope: _Scope, listed: frozenset[str]) -> np.ndarray | None:
+        """Boolean per frame (None: every frame) for the buses of ``scope``."""
+        if scope.name not in self._scope_ok:
+            if scope.buses is None and not listed:
+                ok = None
+            else:
+                if scope.buses is None:  # default: buses not listed by other keys
+                    lut = np.array([b not in listed for b in self.bus_names] or [False])
+                else:
+                    lut = np.array([b in scope.buses for b in self.bus_names] or [False])
+                ok = None if lut.all() else lut[self.t.channel]
+            self._scope_ok[scope.name] = ok
+        return self._scope_ok[scope.name]
+
+
+# --------------------------------------------------------------------------- decoder
+
+
+class CanDecoder:
+    """Decode CAN frames with one or more DBCs, vectorised per message.
+
+    Parameters
+    ----------
+    dbc : str, path, cantools Database, list of those, or dict bus → DBC(s)
+        The DBC file(s). A dict maps bus names (as in :attr:`FrameTable.channels`: ``"0"``,
+        ``"can0"``; integer keys are converted) to the DBC(s) of that bus; the key ``"*"``
+        is the default for every other bus.
+    j1939_ranges : bool
+        Turn J1939 "not available"/"error" raw values of unsigned integer signals of J1939
+        messages into NaN with :attr:`SignalSeries.flag` 1/2 (see :mod:`pipelines.io.can.j1939`).
+    strict : bool
+        cantools' strict DBC checks.
+
+    Attributes
+    ----------
+    sources_ : list of str
+        The DBC files in use.
+    """
+
+    def __init__(self, dbc: DbcSpec, *, j1939_ranges: bool = True, strict: bool = True):
+        self.j1939_ranges = j1939_ranges
+        self._scopes: list[_Scope] = []
+        if isinstance(dbc, Mapping):
+            if not dbc:
+                raise DbcError("no DBC given: the bus → DBC mapping is empty")
+            for key, value in dbc.items():
+                bus = str(key)
+                srcs = _as_list(value)
+                scope = _Scope(bus, None if bus == DEFAULT_BUS else frozenset([bus]))
+                _build_scope(scope, srcs, strict)
+                self._scopes.append(scope)
+        else:
+            srcs = _as_list(dbc)
+            if not srcs:
+                raise DbcError("no DBC given")
+            scope = _Scope(None, None)
+            _build_scope(scope, srcs, strict)
+            self._scopes.append(scope)
+        self._listed = frozenset(s.name for s in self._scopes
+                                 if s.name is not None and s.name != DEFAULT_BUS)
+        self.sources_ = sorted({p.dbc for s in self._scopes for p in s.plans})
+        # Output names: qualify message names that occur in several scopes.
+        count: dict[str, int] = {}
+        for s in self._scopes:
+            for p in s.plans:
+                count[p.name] = count.get(p.name, 0) + 1
+        self._index: dict[str, tuple[_MessagePlan, str]] = {}
+        self._alias: dict[str, str] = {}
+        for s in self._scopes:
+            for p in s.plans:
+                if count[p.name] > 1:
+                    p.prefix = f"{s.name}:"
+                for sig in p.signals:
+                    key = p.key(sig)
+                    self._index[key] = (p, sig)
+                    if s.name is not None and not p.prefix:
+                        self._alias[f"{s.name}:{p.name}.{sig}"] = key
+
+    # ------------------------------------------------------------------ catalogue
+
+    def signal_names(self) -> list[str]:
+        """Every ``"Message.Signal"`` the DBC(s) define."""
+        return list(self._index)
+
+    def _resolve(self, names: Sequence[str] | None) -> dict[int, tuple[_MessagePlan, list[str]]]:
+        plans: dict[int, tuple[_MessagePlan, list[str]]] = {}
+        if names is None:
+            for s in self._scopes:
+                for p in s.plans:
+                    plans[id(p)] = (p, list(p.signals))
+            return plans
+        for name in names:
+            key = self._alias.get(name, name)
+            hit = self._index.get(key)
+            if hit is None:
+                raise UnknownSignalError(self._unknown_message(name))
+            p, sig = hit
+            entry = plans.setdefault(id(p), (p, []))
+            if sig not in entry[1]:
+                entry[1].append(sig)
+        return plans
+
+    def _unknown_message(self, name: str) -> str:
+        files = ", ".join(self.sources_) or "the DBC"
+        msg_name, _, sig = name.rpartition(".")
+        sigs = [k for k in self._index if k.rpartition(".")[0] == msg_name]
+        if not msg_name:
+            text = f"{name!r} is not a \"Message.Signal\" name"
+        elif sigs:
+            text = (f"signal {sig!r} is not in message {msg_name!r} ({files}); "
+                    f"its signals: {', '.join(k.rpartition('.')[2] for k in sigs)}")
+            close = difflib.get_close_matches(name, sigs, n=3, cutoff=0.5)
+            if close:
+                text += f"; did you mean {', '.join(close)}?"
+            return text
+        else:
+            text = f"signal {name!r}: no message {msg_name!r} in {files}"
+        close = difflib.get_close_matches(name, list(self._index), n=5, cutoff=0.5)
+        if close:
+            text += f"; close matches: {', '.join(close)}"
+        else:
+            msgs = sorted({k.rpartition('.')[0] for k in self._index})
+            text += f"; messages: {', '.join(msgs[:40])}" + (" ..." if len(msgs) > 40 else "")
+        return text
+
+    # ------------------------------------------------------------------ matching
+
+    def _scope_of(self, plan: _MessagePlan) -> _Scope:
+        for s in self._scopes:
+            if s.name == plan.scope:
+                return s
+        raise AssertionError(plan.scope)
+
+    def _rows(self, plan: _MessagePlan, fr: _Frames) -> np.ndarray:
+        if plan.is_j1939:
+            mask, value = j1939.pgn_match_mask(plan.pgn)
+            if plan.source_address is not None:
+                mask, value = mask | 0xFF, value | plan.source_address
+            rows = np.flatnonzero((fr.ids & np.uint32(mask)) == np.uint32(value))
+        else:
+            rows = np.flatnonzero(fr.ids == plan.frame_id)
+        if rows.size == 0:
+            return rows
+        keep = fr.data_ok[rows] & (fr.t.is_extended[rows] == plan.is_extended)
+        ok = fr.scope_ok(self._scope_of(plan), self._listed)
+        if ok is not None:
+            keep &= ok[rows]
+        if plan.exclude_ids:
+            keep &= ~np.isin(fr.ids[rows], np.array(plan.exclude_ids, np.uint32))
+        return rows if keep.all() else rows[keep]
+
+    # ------------------------------------------------------------------ decoding
+
+    def decode(self, frames: FrameTable,
+               names: Sequence[str] | None = None) -> dict[str, SignalSeries]:
+        """Decode signals of the frames.
+
+        Parameters
+        ----------
+        frames : FrameTable
+            The recording's frames (remote and error frames are skipped).
+        names : list of str, optional
+            ``"Message.Signal"`` names to decode; all signals of the DBC(s) when omitted.
+
+        Returns
+        -------
+        dict of str to SignalSeries
+            In the DBC's units; times in ns as in ``frames``. A signal is present in a frame
+            when the frame is long enough to hold it and, for multiplexed signals, when the
+            multiplexer(s) select it. Requested signals without frames come back empty.
+
+        Raises
+        ------
+        UnknownSignalError
+            A name is not defined by the DBC(s) (the message lists close matches).
+        """
+        targets = self._resolve(names)
+        fr = _Frames(frames)
+        out: dict[str, SignalSeries] = {}
+        for plan, sigs in targets.values():
+            rows = self._rows(plan, fr)
+            out.update(self._decode_message(plan, sigs, frames, rows))
+        if names is not None:
+            return {n: out[self._alias.get(n, n)] for n in names}
+        return out
+
+    def _decode_message(self, plan: _MessagePlan, sigs: list[str], frames: FrameTable,
+                        rows: np.ndarray) -> dict[str, SignalSeries]:
+        if rows.size == 0:
+            return {plan.key(s): self._series(plan, plan.signals[s], np.zeros(0, np.int64),
+                                              np.zeros(0), np.zeros(0, np.uint8), None)
+                    for s in sigs}
+        words = PayloadWords(np.take(frames.data, rows, axis=0))
+        dlc = np.take(frames.dlc, rows)
+        min_dlc = int(dlc.min())
+        ts = np.take(frames.timestamp, rows)
+        sa = (j1939.source_addresses(np.take(frames.arbitration_id, rows)) if plan.is_j1939
+              else None)
+        raws: dict[str, np.ndarray] = {}
+        masks: dict[str, np.ndarray | None] = {}
+        mux_sel: dict[tuple[str, tuple[int, ...]], np.ndarray] = {}
+
+        def raw(name: str) -> np.ndarray:
+            r = raws.get(name)
+            if r is None:
+                r = raws[name] = words.raw(plan.signals[name].field)
+            return r
+
+        def mask(name: str) -> np.ndarray | None:
+            if name in masks:
+                return masks[name]
+            sp = plan.signals[name]
+            m: np.ndarray | None = None
+            if min_dlc < sp.field.bytes_needed:
+                m = dlc >= sp.field.bytes_needed
+            if sp.mux_signal is not None and sp.mux_signal in plan.signals:
+                key = (sp.mux_signal, sp.mux_ids)
+                sel = mux_sel.get(key)
+                if sel is None:
+                    parent = mask(sp.mux_signal)
+                    mux = raw(sp.mux_signal)
+                    if len(sp.mux_ids) == 1:
+                        sel = mux == np.uint64(sp.mux_ids[0])
+                    else:
+                        sel = np.isin(mux, np.array(sp.mux_ids, np.uint64))
+                    if parent is not None:
+                        sel &= parent
+                    mux_sel[key] = sel
+                m = sel if m is None else m & sel
+            masks[name] = m
+            return m
+
+        out: dict[str, SignalSeries] = {}
+        for s in sigs:
+            sp = plan.signals[s]
+            r = raw(s)
+            m = mask(s)
+            if m is not None:
+                r = r[m]
+            number = raw_to_number(r, sp.field)
+            if sp.scale != 1.0:
+                value = np.multiply(number, sp.scale, dtype=np.float64)
+            else:
+                value = number.astype(np.float64)
+            if sp.offset != 0.0:
+                value += sp.offset
+            flag = None
+            if sp.range_rule and self.j1939_ranges:
+                flag = j1939.range_flags(r, sp.field.length)
+                if flag is not None:
+                    value[flag != 0] = np.nan
+            if flag is None:
+                flag = np.zeros(value.size, np.uint8)
+            t = ts if m is None else ts[m]
+            src = None if sa is None else (sa if m is None else sa[m])
+            out[plan.key(s)] = self._series(plan, sp, t, value, flag, src)
+        return out
+
+    @staticmethod
+    def _series(plan: _MessagePlan, sp: _SignalPlan, t: np.ndarray, value: np.ndarray,
+                flag: np.ndarray, sa: np.ndarray | None) -> SignalSeries:
+        if sa is None and plan.is_j1939:
+            sa = np.zeros(t.size, np.uint8)
+        return SignalSeries(plan.key(sp.name), t, value, sp.unit, flag, sa,
+                            bool(sp.choices), dict(sp.choices))
+
+    # ------------------------------------------------------------------ reports
+
+    def _claimed(self, fr: _Frames) -> np.ndarray:
+        n = len(fr.t)
+        claimed = np.zeros(n, bool)
+        ext = np.asarray(fr.t.is_extended, bool)
+        for s in self._scopes:
+            std_ids = [p.frame_id for p in s.plans if not p.is_extended]
+            ext_ids = [p.frame_id for p in s.plans if p.is_extended and not p.is_j1939]
+            any_pgn = [p.pgn for p in s.plans if p.is_j1939 and p.source_address is None]
+            sa_pgn = [(p.pgn << 8) | p.source_address for p in s.plans
+                      if p.is_j1939 and p.source_address is not None]
+            hit = np.zeros(n, bool)
+            if std_ids:
+                hit |= ~ext & np.isin(fr.ids, np.array(std_ids, np.uint32))
+            if ext_ids:
+                hit |= ext & np.isin(fr.ids, np.array(ext_ids, np.uint32))
+            if any_pgn:
+                hit |= ext & np.isin(fr.pgn, np.array(any_pgn, np.uint32))
+            if sa_pgn:
+                key = (fr.pgn.astype(np.int64) << 8) | (fr.ids & np.uint32(0xFF))
+                hit |= ext & np.isin(key, np.array(sa_pgn, np.int64))
+            ok = fr.scope_ok(s, self._listed)
+            claimed |= hit if ok is None else hit & ok
+        return claimed
+
+    def unknown_ids(self, frames: FrameTable) -> pd.DataFrame:
+        """Identifiers of data frames that no DBC message matches (on their bus).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``bus``, ``arbitration_id``, ``is_extended``, ``count``, ``first_ns``,
+            ``last_ns``; one row per (bus, id, format), most frequent first.
+        """
+        cols = ["bus", "arbitration_id", "is_extended", "count", "first_ns", "last_ns"]
+        fr = _Frames(frames)
+        unk = fr.data_ok & ~self._claimed(fr)
+        if not unk.any():
+            return pd.DataFrame({c: [] for c in cols})
+        df = pd.DataFrame({"code": frames.channel[unk], "arbitration_id": fr.ids[unk],
+                           "is_extended": np.asarray(frames.is_extended, bool)[unk],
+                           "t": frames.timestamp[unk]})
+        g = df.groupby(["code", "arbitration_id", "is_extended"], sort=True)["t"]
+        res = g.agg(count="size", first_ns="min", last_ns="max").reset_index()
+        res.insert(0, "bus", [fr.bus_names[c] for c in res.pop("code")])
+        return res.sort_values("count", ascending=False, kind="stable").reset_index(drop=True)
+
+    def contents(self, frames: FrameTable, include_empty: bool = False) -> pd.DataFrame:
+        """What the recording holds: decoded signals with counts and rates, then unknown ids.
+
+        Parameters
+        ----------
+        frames : FrameTable
+            The recording's frames.
+        include_empty : bool
+            Also list DBC signals without samples.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``message``, ``signal``, ``name`` (``"Message.Signal"``), ``bus`` (buses
+            seen), ``arbitration_id``, ``unit``, ``count``, ``rate_hz`` (mean sample rate, Hz),
+            ``first_ns``, ``last_ns``, ``source_addresses`` (J1939, e.g. ``"0x00 0x80"``),
+            ``is_state`` and ``known`` (False for the unknown-id rows, which have empty
+            message and signal).
+        """
+        fr = _Frames(frames)
+        rows: list[dict[str, object]] = []
+        for s in self._scopes:
+            for p in s.plans:
+                idx = self._rows(p, fr)
+                if idx.size == 0 and not include_empty:
+                    continue
+                series = self._decode_message(p, list(p.signals), frames, idx)
+                buses = " ".join(fr.bus_names[c] for c in np.unique(frames.channel[idx]))
+                for sig, ss in zip(p.signals, series.values(), strict=True):
+                    if len(ss) == 0 and not include_empty:
+                        continue
+                    sas = ""
+                    if ss.source_address is not None and len(ss):
+                        sas = " ".join(f"0x{a:02X}" for a in np.unique(ss.source_address))
+                    rows.append({"message": p.prefix + p.name, "signal": sig,
+                                 "name": p.key(sig), "bus": buses,
+                                 "arbitration_id": p.frame_id, "unit": ss.unit,
+                                 **_timing(ss.time), "source_addresses": sas,
+                                 "is_state": ss.is_state, "known": True})
+        unk = self.unknown_ids(frames)
+        for bus, aid, count, first, last in zip(
+                unk["bus"].tolist(), unk["arbitration_id"].tolist(), unk["count"].tolist(),
+                unk["first_ns"].tolist(), unk["last_ns"].tolist(), strict=True):
+            span = (int(last) - int(first)) / 1e9
+            rate = (int(count) - 1) / span if span > 0 else float("nan")
+            rows.append({"message": "", "signal": "", "name": "", "bus": bus,
+                         "arbitration_id": int(aid), "unit": "", "count": int(count),
+                         "rate_hz": rate, "first_ns": int(first), "last_ns": int(last),
+                         "source_addresses": "", "is_state": False, "known": False})
+        cols = ["message", "signal", "name", "bus", "arbitration_id", "unit", "count",
+                "rate_hz", "first_ns", "last_ns", "source_addresses", "is_state", "known"]
+        return pd.DataFrame(rows, columns=cols)
+
+
+def _timing(t: np.ndarray) -> dict[str, object]:
+    if t.size == 0:
+        return {"count": 0, "rate_hz": float("nan"), "first_ns": None, "last_ns": None}
+    first, last = int(t.min()), int(t.max())
+    span = (last - first) / 1e9
+    rate = (t.size - 1) / span if span > 0 else float("nan")
+    return {"count": int(t.size), "rate_hz": rate, "first_ns": first, "last_ns": last}
+
+
+def _as_list(value: object) -> list[DbcSource]:
+    if isinstance(value, (str, os.PathLike, Database)):
+        return [value]
+    if isinstance(value, Sequence):
+        return list(value)
+    raise DbcError(f"expected a DBC path, a list of paths or a dict bus → paths, got {value!r}")
