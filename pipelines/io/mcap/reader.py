@@ -35,7 +35,7 @@ from .fields import (
     parse_path,
     resolve,
 )
-from .scan import Handler, ScanDamage, ScanLog, Scanner
+from .scan import NO_SUMMARY, Handler, ScanDamage, ScanLog, Scanner
 
 TimeSource = Literal["log_time", "publish_time", "header"]
 _TIME_SOURCES = ("log_time", "publish_time", "header")
@@ -347,8 +347,9 @@ def _report(path: str, log: ScanLog, decoded: int, garbled: list[tuple[int, str]
     if log.recovered_partial:
         parts.append(f"{log.recovered_partial} message(s) recovered from the chunk cut short"
                      " (its CRC cannot be checked)")
-    if log.summary_problem and log.damage:
-        parts.append(f"read by linear scan: {log.summary_problem}")
+    if log.summary_problem and log.summary_problem != NO_SUMMARY:
+        lost = "" if log.damage else " (no message lost)"
+        parts.append(f"{log.summary_problem}; read by linear scan{lost}")
     gl = [(d.offset, d.what) for d in log.damage if not d.truncated] + garbled
     return ReadReport(source=path, frames=decoded, garbled=sorted(gl),
                       truncated_at=log.truncated_at, damage="; ".join(parts))

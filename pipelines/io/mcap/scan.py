@@ -41,6 +41,9 @@ _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompres
 _FOOTER_LEN = 8 + 8 + 4
 _FOOTER_SIZE = 9 + _FOOTER_LEN
 
+#: ScanLog.summary_problem of a legal file written without a summary section.
+NO_SUMMARY = "the file has no summary section"
+
 Handler = Callable[[int, int, bytes, int], None]
 OnChannel = Callable[[Channel, Schema | None], Handler | None]
 
@@ -96,6 +99,8 @@ class Scanner:
         self._handlers: dict[int, Handler | None] = {}
         self._on_channel: OnChannel = lambda c, s: None
         self._chunk_indexes: list[ChunkIndex] = []
+        #: Byte offset of the DataEnd record when the linear scan reached it.
+        self.data_end: int | None = None
 
     # -- public -----------------------------------------------------------------------------
     def scan(self, on_channel: OnChannel, on_ready: Callable[[], None] | None = None
@@ -129,11 +134,12 @@ class Scanner:
         tail = f.read(_FOOTER_SIZE + 8)
         opcode, length = _REC.unpack_from(tail)
         if opcode != Opcode.FOOTER or length != _FOOTER_LEN or tail[-8:] != MAGIC:
-            log.summary_problem = "no footer at the end of the file (cut short?)"
+            log.summary_problem = ("no footer at the end of the file (cut short after the data"
+                                   " section, or a corrupt footer)")
             return False
         summary_start, _offsets, summary_crc = struct.unpack_from("<QQI", tail, 9)
         if summary_start == 0:
-            log.summary_problem = "the file has no summary section"
+            log.summary_problem = NO_SUMMARY
             return False
         footer_at = log.size - _FOOTER_SIZE - 8
         if not 8 <= summary_start <= footer_at:
@@ -228,23 +234,25 @@ class Scanner:
             head = f.read(9)
             if len(head) < 9:
                 log.truncated_at = pos
-                raise ScanDamage(pos, f"the file ends at byte {log.size} without a footer"
-                                      " (cut short)", truncated=True)
+                raise ScanDamage(pos, f"file cut short: it ends at byte {log.size} without a"
+                                      " footer", truncated=True)
             opcode, length = _REC.unpack(head)
             if pos + 9 + length > log.size:
                 log.truncated_at = pos
                 rest = f.read()
                 if opcode == Opcode.CHUNK and self.salvage:
                     self._partial_chunk(rest, pos)
-                raise ScanDamage(pos, f"the record at byte {pos} claims {length} bytes but the"
-                                      f" file ends at byte {log.size} (cut short, or a corrupt"
-                                      " record header)", truncated=True)
+                raise ScanDamage(pos, f"file cut short: the record at byte {pos} claims {length} bytes but the"
+                                      f" file ends at byte {log.size} (or the record header is"
+                                      " corrupt)", truncated=True)
             body = f.read(length)
             if opcode == Opcode.DATA_END:
                 (want,) = struct.unpack_from("<I", body)
-                if want and want != crc:
-                    self._damaged(ScanDamage(pos, "data section CRC mismatch: some record"
-                                                  " outside the chunks is corrupt"))
+                if want and want != crc and not log.damage:
+                    self._damaged(ScanDamage(pos, "data section CRC mismatch: a record outside"
+                                                  " the chunks (schema, channel or index) is"
+                                                  " corrupt"))
+                self.data_end = pos
                 break
             crc = zlib.crc32(body, zlib.crc32(head, crc))
             try:
@@ -344,7 +352,7 @@ class Scanner:
 
     def _partial_chunk(self, rest: bytes, off: int) -> None:
         """Salvage the complete messages of a chunk the file ends inside."""
-        body = rest[9:]
+        body = rest
         try:
             _s, _e, _usize, _ucrc = _CHUNK_HEAD.unpack_from(body)
             (clen,) = struct.unpack_from("<I", body, 28)

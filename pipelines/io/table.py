@@ -1,0 +1,243 @@
+"""Plain tables (DAQ exports): CSV (also ``.csv.gz``) and Parquet → :class:`SignalSeries`.
+
+One row per sample time, a time column and one column per channel. The time column is either
+seconds (numbers) or date-times (ISO strings in CSV, ``datetime64`` in Parquet; timezone-aware
+values are converted to UTC, naive ones are taken as UTC). A header may carry a unit as
+``"torque [N·m]"`` or ``"torque (N·m)"``: the column can then be asked for by its full header
+or its bare name (``"torque"``), and the unit goes to :attr:`SignalSeries.unit`.
+
+Times: seconds → ns on the file's own clock (``ReadReport.start_time_ns`` None); date-times →
+absolute ns since the Unix epoch (UTC), with ``ReadReport.start_time_ns`` the first row's.
+"""
+
+from __future__ import annotations
+
+import difflib
+import gzip
+import os
+import re
+
+import numpy as np
+import pandas as pd
+
+from .frames import ReadReport, RecordingError, SignalSeries
+
+_UNIT = re.compile(r"^(.*?)\s*[\[(]([^\])]*)[\])]\s*$")
+_DECIMAL_COMMA = re.compile(r"^\s*-?\d+,\d+\s*$")
+
+
+def _is_parquet(path: str) -> bool:
+    return path.lower().endswith((".parquet", ".pq"))
+
+
+def _sep(path: str) -> str:
+    opener = gzip.open if path.lower().endswith(".gz") else open
+    with opener(path, "rt", encoding="utf-8", errors="replace") as f:
+        first = f.readline()
+    counts = {s: first.count(s) for s in (",", ";", "\t")}
+    return max(counts, key=lambda s: counts[s]) if any(counts.values()) else ","
+
+
+def _load(path: str) -> tuple[pd.DataFrame, str, int]:
+    """(frame, what a row is called, blank lines dropped); CSV rows keep their line number
+    (header = line 1) as index."""
+    try:
+        if _is_parquet(path):
+            df = pd.read_parquet(path)
+            df.index = pd.RangeIndex(1, len(df) + 1)
+            return df, "row", 0
+        df = pd.read_csv(path, sep=_sep(path), dtype=str, keep_default_na=False,
+                         skip_blank_lines=False, skipinitialspace=True)
+    except FileNotFoundError as exc:
+        raise RecordingError(f"{path}: no such file") from exc
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise RecordingError(f"{path}: cannot read the table ({exc})") from exc
+    df.index = pd.RangeIndex(2, len(df) + 2)
+    blank = (df == "").all(axis=1)
+    return df[~blank], "line", int(blank.sum())
+
+
+def _names(columns: list[str]) -> dict[str, tuple[str, str]]:
+    """Requested name → (header, unit): every header, and the bare name of "name [unit]"."""
+    out: dict[str, tuple[str, str]] = {}
+    for c in columns:
+        m = _UNIT.match(c)
+        if m and m.group(1):
+            out.setdefault(m.group(1), (c, m.group(2).strip()))
+            out[c] = (c, m.group(2).strip())
+        else:
+            out[c] = (c, "")
+    return out
+
+
+def _missing(path: str, what: str, name: str, available: list[str]) -> RecordingError:
+    close = difflib.get_close_matches(name, available, n=5, cutoff=0.4)
+    rest = [a for a in available if a not in close]
+    return RecordingError(f"{path}: no {what} {name!r}; columns: {', '.join(close + rest)}")
+
+
+def _is_text(s: pd.Series) -> bool:
+    return s.dtype == object or pd.api.types.is_string_dtype(s)
+
+
+def _bad_cells(raw: pd.Series, parsed: pd.Series) -> pd.Series:
+    """Cells that are present but did not parse."""
+    if _is_text(raw):
+        present = raw.notna() & (raw.astype(str).str.strip() != "")
+    else:
+        present = raw.notna()
+    return present & parsed.isna()
+
+
+def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
+           report: ReadReport) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(time ns per row, rows kept mask, absolute)."""
+    raw = df[col]
+    absolute = False
+    if pd.api.types.is_datetime64_any_dtype(raw):
+        ts = pd.to_datetime(raw, utc=True)
+        absolute = True
+    elif pd.api.types.is_numeric_dtype(raw):
+        ts = raw.astype(float)
+    else:
+        num = pd.to_numeric(raw.str.strip(), errors="coerce")
+        if num.notna().sum() >= max(1, (raw.str.strip() != "").sum() // 2):
+            ts = num
+        else:
+            try:
+                ts = pd.to_datetime(raw.str.strip(), utc=True, errors="coerce", format="ISO8601")
+            except (ValueError, TypeError):
+                ts = pd.to_datetime(raw.str.strip(), utc=True, errors="coerce")
+            absolute = True
+    bad = ts.isna()
+    if bad.any():
+        i = int(bad.idxmax())
+        cell = str(raw.loc[i])
+        kind = "a date-time" if absolute else "a time in seconds"
+        msg = (f"{path}: time column {col!r}, {row} {i}: {cell!r} is not {kind}"
+               f" ({int(bad.sum())} such {row}(s))")
+        if not salvage:
+            raise RecordingError(msg + "; salvage=True drops those rows")
+        report.garbled.extend((int(k), f"{col}: {str(raw.loc[k])!r}")
+                              for k in bad[bad].index[:1000])
+    keep = ~bad.to_numpy()
+    if absolute:
+        ns = ts[keep].dt.tz_convert("UTC").dt.tz_localize(None).astype("datetime64[ns]")
+        t = ns.to_numpy().astype(np.int64)
+    else:
+        t = np.rint(ts[keep].to_numpy(dtype=float) * 1e9).astype(np.int64)
+    return t, keep, absolute
+
+
+def read_table(path: str | os.PathLike[str], columns: list[str] | None = None, *,
+               time_column: str = "time", salvage: bool = False
+               ) -> tuple[dict[str, SignalSeries], ReadReport]:
+    """Read channels from a CSV (``.csv``, ``.csv.gz``; ``,`` ``;`` or tab separated) or
+    Parquet table.
+
+    Parameters
+    ----------
+    path : path-like
+        The table.
+    columns : list of str, optional
+        Channels to read (headers, or bare names of ``"name [unit]"`` headers); default all
+        but the time column.
+    time_column : str
+        The time column: seconds (numbers) or date-times (naive = UTC).
+    salvage : bool
+        Instead of raising, drop rows without a readable time and turn non-numeric cells into
+        NaN (flag 2); every such cell is listed in ``report.garbled`` as (line/row, excerpt).
+
+    Returns
+    -------
+    signals : dict of str to SignalSeries
+        Keyed by the requested name; time int64 ns (absolute UTC for date-times, else from the
+        file's zero), value float64; empty cells are NaN with flag 1.
+    report : ReadReport
+        ``frames`` = rows read, ``skipped_lines`` = blank lines, ``start_time_ns`` = the first
+        row's absolute time when the time column holds date-times.
+
+    Raises
+    ------
+    RecordingError
+        A missing column (the message lists the columns, close matches first), a time or a
+        cell that is not a number (naming the file, column and line/row).
+    """
+    p = os.fspath(path)
+    df, row, blanks = _load(p)
+    report = ReadReport(source=p, skipped_lines=blanks)
+    names = _names([str(c) for c in df.columns])
+    if time_column not in names:
+        raise _missing(p, "time column", time_column, [str(c) for c in df.columns])
+    tcol = names[time_column][0]
+    wanted = columns if columns is not None else [str(c) for c in df.columns if c != tcol]
+    for c in wanted:
+        if c not in names:
+            raise _missing(p, "column", c, [str(c) for c in df.columns])
+    t, keep, absolute = _times(p, df, tcol, row, salvage, report)
+    out: dict[str, SignalSeries] = {}
+    for c in wanted:
+        header, unit = names[c]
+        raw = df[header][keep]
+        if pd.api.types.is_bool_dtype(raw) or pd.api.types.is_numeric_dtype(raw):
+            val = raw.astype(float)
+        else:
+            val = pd.to_numeric(raw.astype(str).str.strip(), errors="coerce")
+        bad = _bad_cells(raw, val)
+        flag = np.where(val.isna().to_numpy(), 1, 0).astype(np.uint8)
+        if bad.any():
+            i = int(bad.idxmax())
+            cell = str(raw.loc[i])
+            hint = " (decimal comma? export with '.' as decimal mark)" if _DECIMAL_COMMA.match(
+                cell) else ""
+            if not salvage:
+                raise RecordingError(
+                    f"{p}: column {header!r}, {row} {i}: {cell!r} is not a number{hint}"
+                    f" ({int(bad.sum())} such cell(s)); salvage=True reads them as NaN")
+            report.garbled.extend((int(k), f"{header}: {str(raw.loc[k])!r}")
+                                  for k in bad[bad].index[:1000])
+            flag[bad.to_numpy()] = 2
+        out[c] = SignalSeries(c, t.copy(), val.to_numpy(dtype=np.float64), unit,
+                              flag if flag.any() else None)
+    report.frames = int(keep.sum())
+    report.garbled.sort()
+    if absolute and t.size:
+        report.start_time_ns = int(t[0])
+    return out, report
+
+
+def table_contents(path: str | os.PathLike[str], time_column: str = "time") -> pd.DataFrame:
+    """The columns of a table: ``column``, ``name`` (bare), ``unit``, ``kind`` ("time",
+    "numeric" or "text"), ``count`` (non-empty cells), ``rate_hz`` (rows per second of the
+    time column, median spacing; NaN when it has none)."""
+    p = os.fspath(path)
+    df, _row, _b = _load(p)
+    names = _names([str(c) for c in df.columns])
+    tcol = names.get(time_column, ("", ""))[0]
+    rate = float("nan")
+    if tcol:
+        try:
+            t, _k, _a = _times(p, df, tcol, "row", True, ReadReport(p))
+            d = np.diff(t)
+            if d.size and np.median(d) > 0:
+                rate = 1e9 / float(np.median(d))
+        except RecordingError:
+            pass
+    rows = []
+    for c in df.columns:
+        c = str(c)
+        m = _UNIT.match(c)
+        raw = df[c]
+        if _is_text(raw):
+            present = raw.astype(str).str.strip() != ""
+            num = pd.to_numeric(raw[present].astype(str).str.strip(), errors="coerce")
+            numeric = bool(num.notna().all()) and bool(present.any())
+            count = int(present.sum())
+        else:
+            numeric = pd.api.types.is_numeric_dtype(raw)
+            count = int(raw.notna().sum())
+        rows.append({"column": c, "name": m.group(1) if m and m.group(1) else c,
+                     "unit": m.group(2).strip() if m and m.group(1) else "",
+                     "kind": "time" if c == tcol else ("numeric" if numeric else "text"),
+                     "count": count, "rate_hz": rate})
+    return pd.DataFrame(rows, columns=["column", "name", "unit", "kind", "count", "rate_hz"])
