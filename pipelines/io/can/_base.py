@@ -120,7 +120,9 @@ class CanLogReader:
             return np.zeros(0, np.int16)
         uniq, first, inv = np.unique(keys, return_index=True, return_inverse=True)
         lut = np.empty(uniq.size, np.int16)
-        for j, (k, row) in enumerate(zip(uniq.tolist(), first.tolist(), strict=True)):
+        for j in np.argsort(first, kind="stable").tolist():  # in order of first appearance
+            k = int(uniq[j])
+            row = int(first[j])
             idx = self._index.get(k)
             if idx is None:
                 name = name_of(int(k), int(row))
