@@ -24,6 +24,7 @@ COMMANDS: tuple[str, ...] = (
     "fleet",
     "sweep",
     "fatigue",
+    "synth",
     "ingest",
     "channels",
     "init_signals",

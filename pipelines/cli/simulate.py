@@ -1,9 +1,15 @@
-"""``ptoid simulate CONFIG --duration S --out FILE``: simulate a driveline, write the frame.
+"""``ptoid simulate CONFIG --duration S --out FILE``: simulate a driveline, write the result.
 
 CONFIG is a preset name or a TOML driveline file (:func:`pipelines.config.load_config`);
-the driveline is simulated under its own ``[[excitation]]`` and the result frame
-(:func:`sim.simulate.simulate`, SI units, canonical columns) is written to Parquet or CSV
-chosen by the file suffix (``--csv`` forces CSV).
+the driveline is simulated under its own ``[[excitation]]``.
+
+- ``.parquet`` / ``.csv`` (``--csv`` forces CSV): the full result frame
+  (:func:`sim.simulate.simulate`, SI units, canonical columns), as before; with
+  ``--recording`` instead the DAQ signal table a rig would export (noise, quantisation).
+- ``.blf`` / ``.asc`` / ``.log`` / ``.mcap``: what a rig would record
+  (:mod:`pipelines.synthetic`: sensor noise, DBC quantisation, per-message rates, CAN timing
+  jitter, dropped frames; seeded by ``--seed``), plus ``FILE.truth.json`` (exact parameters,
+  excitation, sensor settings) and ``FILE.signals.toml`` (the channel map that ingests it).
 """
 
 from __future__ import annotations
@@ -18,16 +24,23 @@ from sim.errors import ConfigError
 from sim.simulate import simulate
 
 #: output suffix -> format
-FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv"}
+FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv", ".blf": "blf",
+           ".asc": "asc", ".log": "log", ".mcap": "mcap"}
+#: formats that are always recordings
+RECORDING_FORMATS = ("blf", "asc", "log", "mcap")
 
 
 def register(subparsers: Any) -> None:
     """Add the ``simulate`` sub-command."""
     p = subparsers.add_parser(
         "simulate",
-        help="simulate a driveline (preset or TOML file) and write the result table",
+        help="simulate a driveline (preset or TOML file) and write the result table or a "
+        "synthetic rig recording",
         description="Simulate a driveline under its configured excitation and write the "
-        "result frame (time, angles, speeds, shaft torques, measured channels; SI units).",
+        "result frame (time, angles, speeds, shaft torques, measured channels; SI units) to "
+        ".parquet/.csv, or what a rig would record to .blf/.asc/.log (CAN, through "
+        "data/dbc/ptoid_synthetic.dbc) or .mcap (JSON topics), with FILE.truth.json and "
+        "FILE.signals.toml beside it.",
     )
     p.add_argument("config", metavar="CONFIG",
                    help="preset name (table1-540, table1-1000, mower-fleet, front-rear) or "
@@ -35,12 +48,28 @@ def register(subparsers: Any) -> None:
     p.add_argument("--duration", type=float, required=True, metavar="S",
                    help="simulated time, s")
     p.add_argument("--out", required=True, metavar="FILE",
-                   help="output file: .parquet (or .pq) or .csv")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
-                   help="output sample rate, Hz (default 1000)")
+                   help="output file: .parquet (or .pq), .csv, .blf, .asc, .log or .mcap")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="output sample rate of the frame, Hz (default 1000); for recordings "
+                   "the rate of the underlying simulation (default 10000)")
     p.add_argument("--dt", type=float, default=None, metavar="S",
-                   help="integration step, s (default: chosen from the stiffest mode)")
+                   help="integration step, s (default: chosen from the stiffest mode; frame "
+                   "output only)")
     p.add_argument("--csv", action="store_true", help="write CSV whatever the suffix")
+    g = p.add_argument_group("synthetic recordings (.blf .asc .log .mcap, or --recording)")
+    g.add_argument("--recording", action="store_true",
+                   help="for .parquet/.csv: write the rig's signal table (sensor models) "
+                   "instead of the full simulation frame")
+    g.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of noise, jitter and dropped frames (default 0)")
+    g.add_argument("--noise", type=float, default=1.0, metavar="SCALE",
+                   help="factor on the default sensor noise levels (0: no noise; default 1)")
+    g.add_argument("--jitter", type=float, default=100e-6, metavar="S",
+                   help="CAN timing jitter, frames delayed by U[0, S) (default 1e-4 s)")
+    g.add_argument("--drop", type=float, default=0.001, metavar="P",
+                   help="probability that a frame is lost (default 0.001)")
+    g.add_argument("--mcap-layout", choices=("both", "scalar", "block"), default="both",
+                   help="MCAP rig telemetry: scalar topic per channel, block topic, or both")
     p.set_defaults(func=run)
 
 
@@ -69,6 +98,10 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"must be a positive number of {'Hz' if name == 'rate' else 's'}"
                               f", found {v}", field=f"--{name}")
     cfg = load_config(args.config)
+    if fmt in RECORDING_FORMATS or args.recording:
+        return _run_recording(args, cfg, out, fmt)
+    if args.rate is None:
+        args.rate = 1000.0
     t0 = time.perf_counter()
     res = simulate(cfg.driveline, cfg.excitation, args.duration, rate=args.rate, dt=args.dt)
     wall = time.perf_counter() - t0
@@ -87,4 +120,36 @@ def run(args: argparse.Namespace) -> int:
     print(f"torque on shaft {shaft!r}: min {tq.min():.1f}, mean {tq.mean():.1f}, "
           f"max {tq.max():.1f} N·m")
     print(f"wrote {len(frame)} rows x {frame.shape[1]} columns to {out} ({fmt})")
+    return 0
+
+
+def _run_recording(args: argparse.Namespace, cfg: Any, out: Path, fmt: str) -> int:
+    """Write a synthetic recording (:func:`pipelines.synthetic.make_recording`)."""
+    from pipelines.synthetic import SensorSpec, make_recording, write_recording
+
+    if args.dt is not None:
+        raise ConfigError("applies to the frame output only, not to recordings", field="--dt")
+    if args.seed < 0:
+        raise ConfigError(f"must be ≥ 0, found {args.seed}", field="--seed")
+    try:
+        spec = SensorSpec(noise_scale=args.noise, jitter_s=args.jitter, drop=args.drop,
+                          fine_rate_hz=args.rate if args.rate is not None else 10000.0)
+    except ValueError as exc:
+        raise ConfigError(str(exc), field="--noise/--jitter/--drop/--rate") from None
+    t0 = time.perf_counter()
+    rec = make_recording(cfg, args.duration, seed=args.seed, sensors=spec)
+    written = write_recording(rec, out, mcap_layout=args.mcap_layout,
+                              suffix=".csv" if fmt == "csv" else None)
+    wall = time.perf_counter() - t0
+    n_frames = sum(len(s) for s in rec.can)
+    print(f"{cfg.name} ({cfg.source}): {args.duration:g} s, seed {args.seed}, "
+          f"wall time {wall:.3f} s")
+    if fmt in ("parquet", "csv"):
+        print(f"wrote the signal table ({len(rec.table)} rows) to {out}")
+    elif fmt == "mcap":
+        print(f"wrote {len(rec.stream('telemetry'))} telemetry samples to {out} (mcap)")
+    else:
+        print(f"wrote {n_frames} CAN frames to {out} ({fmt})")
+    for p in written[1:]:
+        print(f"wrote {p}")
     return 0

@@ -79,11 +79,11 @@ def _asc_writer(path: Path, start: datetime) -> Any:
     return w
 
 
-def write_can(rec: Recording, path: Path) -> None:
+def write_can(rec: Recording, path: Path, suffix: str | None = None) -> None:
     """Write the CAN frames to ``.blf``, ``.asc`` or ``.log`` (python-can writers)."""
     import can
 
-    suffix = path.suffix.lower()
+    suffix = (suffix or path.suffix).lower()
     start = rec.start.timestamp()
     writer: Any
     if suffix == ".blf":
@@ -204,16 +204,16 @@ def write_mcap(rec: Recording, path: Path, *, layout: str = "both") -> None:
         w.finish()
 
 
-def write_table(rec: Recording, path: Path) -> None:
+def write_table(rec: Recording, path: Path, csv: bool | None = None) -> None:
     """Write the DAQ table (``time`` in s, SI channels, engine/p.t.o. speed in rpm)."""
-    if path.suffix.lower() == ".csv":
-        rec.table.to_csv(path, index=False)
+    if csv if csv is not None else path.suffix.lower() == ".csv":
+        rec.table.to_csv(path, index=False, float_format="%.12g")
     else:
         rec.table.to_parquet(path, index=False)
 
 
 def write_recording(rec: Recording, path: str | Path, *, sidecars: bool = True,
-                    mcap_layout: str = "both") -> list[Path]:
+                    mcap_layout: str = "both", suffix: str | None = None) -> list[Path]:
     """Write a recording by suffix, with its ``.truth.json`` and ``.signals.toml``.
 
     Parameters
@@ -226,6 +226,8 @@ def write_recording(rec: Recording, path: str | Path, *, sidecars: bool = True,
         Also write ``<file>.truth.json`` and ``<file>.signals.toml``.
     mcap_layout : {"both", "scalar", "block"}
         Rig telemetry topics of an MCAP file (:func:`write_mcap`).
+    suffix : str, optional
+        Format to write whatever the file's suffix (e.g. ``".csv"``).
 
     Returns
     -------
@@ -233,16 +235,17 @@ def write_recording(rec: Recording, path: str | Path, *, sidecars: bool = True,
         The files written.
     """
     p = Path(path)
-    fmt = FORMATS.get(p.suffix.lower())
+    sfx = (suffix or p.suffix).lower()
+    fmt = FORMATS.get(sfx)
     if fmt is None:
-        raise ValueError(f"no write support for recording format {p.suffix or '(none)'!r}; "
+        raise ValueError(f"no write support for recording format {sfx or '(none)'!r}; "
                          f"use one of {', '.join(FORMATS)}")
     if fmt == "can":
-        write_can(rec, p)
+        write_can(rec, p, suffix=sfx)
     elif fmt == "mcap":
         write_mcap(rec, p, layout=mcap_layout)
     else:
-        write_table(rec, p)
+        write_table(rec, p, csv=sfx == ".csv")
     out = [p]
     if sidecars:
         tpath, spath = sidecar_paths(p)
