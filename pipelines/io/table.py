@@ -76,6 +76,11 @@ def _missing(path: str, what: str, name: str, available: list[str]) -> Recording
     return RecordingError(f"{path}: no {what} {name!r}; columns: {', '.join(close + rest)}")
 
 
+def _first(mask: pd.Series) -> int:
+    """Index label (line/row number) of the first true cell."""
+    return int(mask.index[int(np.argmax(mask.to_numpy()))])
+
+
 def _is_text(s: pd.Series) -> bool:
     return s.dtype == object or pd.api.types.is_string_dtype(s)
 
@@ -94,6 +99,7 @@ def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
     """(time ns per row, rows kept mask, absolute)."""
     raw = df[col]
     absolute = False
+    ts: pd.Series
     if pd.api.types.is_datetime64_any_dtype(raw):
         ts = pd.to_datetime(raw, utc=True)
         absolute = True
@@ -111,7 +117,7 @@ def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
             absolute = True
     bad = ts.isna()
     if bad.any():
-        i = int(bad.idxmax())
+        i = _first(bad)
         cell = str(raw.loc[i])
         kind = "a date-time" if absolute else "a time in seconds"
         msg = (f"{path}: time column {col!r}, {row} {i}: {cell!r} is not {kind}"
@@ -122,8 +128,8 @@ def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
                               for k in bad[bad].index[:1000])
     keep = ~bad.to_numpy()
     if absolute:
-        ns = ts[keep].dt.tz_convert("UTC").dt.tz_localize(None).astype("datetime64[ns]")
-        t = ns.to_numpy().astype(np.int64)
+        idx = pd.DatetimeIndex(ts[keep]).tz_convert("UTC").tz_localize(None)
+        t = idx.as_unit("ns").asi8.copy()
     else:
         t = np.rint(ts[keep].to_numpy(dtype=float) * 1e9).astype(np.int64)
     return t, keep, absolute
@@ -186,7 +192,7 @@ def read_table(path: str | os.PathLike[str], columns: list[str] | None = None, *
         bad = _bad_cells(raw, val)
         flag = np.where(val.isna().to_numpy(), 1, 0).astype(np.uint8)
         if bad.any():
-            i = int(bad.idxmax())
+            i = _first(bad)
             cell = str(raw.loc[i])
             hint = " (decimal comma? export with '.' as decimal mark)" if _DECIMAL_COMMA.match(
                 cell) else ""

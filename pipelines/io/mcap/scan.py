@@ -242,9 +242,9 @@ class Scanner:
                 rest = f.read()
                 if opcode == Opcode.CHUNK and self.salvage:
                     self._partial_chunk(rest, pos)
-                raise ScanDamage(pos, f"file cut short: the record at byte {pos} claims {length} bytes but the"
-                                      f" file ends at byte {log.size} (or the record header is"
-                                      " corrupt)", truncated=True)
+                raise ScanDamage(pos, f"file cut short: the record at byte {pos} claims {length}"
+                                      f" bytes but the file ends at byte {log.size} (or the"
+                                      " record header is corrupt)", truncated=True)
             body = f.read(length)
             if opcode == Opcode.DATA_END:
                 (want,) = struct.unpack_from("<I", body)
