@@ -7,6 +7,8 @@ damaged chunk) and the report says what was lost and where.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pytest
 
@@ -86,8 +88,9 @@ def test_flipped_byte_in_a_chunk(tmp_path, samples, summary):
     """zstd chunk → decompression error; uncompressed chunk → CRC mismatch (both always
     checked, also without a summary where mcap's own reader drops validate_crcs)."""
     t, torque, speed = samples
-    for compression, what in (("zstd", "do not decompress|CRC mismatch"),
-                              ("none", "CRC mismatch")):
+    cases: list[tuple[Literal["zstd", "none"], str]] = [
+        ("zstd", "do not decompress|CRC mismatch"), ("none", "CRC mismatch")]
+    for compression, what in cases:
         p = tmp_path / f"{compression}.mcap"
         write_mcap_json(p, {"/rig/torque": blocks(t, {"samples": torque}, 100, timing="t_ns"),
                             "/rig/speed": scalars(t[::10], {"value": speed[::10]})},

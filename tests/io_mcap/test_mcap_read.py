@@ -102,7 +102,8 @@ def test_protobuf_blocks_scalars_joint_state(tmp_path, samples):
     p = tmp_path / "pb.mcap"
     js = [(int(ti), {"timestamp": {"sec": int(ti) // 10**9, "nsec": int(ti) % 10**9},
                      "name": ["pto"], "position": [0.0], "velocity": [float(w)],
-                     "effort": [float(q)]}) for ti, w, q in zip(t[:500], speed, torque)]
+                     "effort": [float(q)]}) for ti, w, q in zip(t[:500], speed[:500], torque[:500],
+                                                             strict=True)]
     write_mcap_protobuf(p, {
         "/pb/torque": (P["SampleBlock"], blocks(t, {"samples": torque}, 100, timing="t_ns")),
         "/pb/speed": (P["Scalar"], scalars(t, {"value": speed}, timestamp=True)),
@@ -125,11 +126,11 @@ def test_ros2_joint_state_and_float64(tmp_path, samples):
     js = [(int(ti) + 7_000, {"header": {"stamp": ros2_stamp(int(ti)), "frame_id": "pto"},
                              "name": ["in", "out"], "position": [0.0, 0.0],
                              "velocity": [float(w), float(w) / 2], "effort": [float(q), -1.0]})
-          for ti, w, q in zip(t, speed, torque)]
+          for ti, w, q in zip(t, speed, torque, strict=True)]
     write_mcap_ros2(p, {
         "/pto/joint_states": ("sensor_msgs/msg/JointState", JOINT_STATE_MSGDEF, js),
         "/pto/torque": ("std_msgs/msg/Float64", FLOAT64_MSGDEF,
-                        [(int(ti), {"data": float(q)}) for ti, q in zip(t, torque)])})
+                        [(int(ti), {"data": float(q)}) for ti, q in zip(t, torque, strict=True)])})
     srcs = ["/pto/joint_states.effort[0]", "/pto/joint_states.velocity[1]", "/pto/torque.data"]
     sig, _ = read_mcap(p, srcs)
     _same(sig["/pto/joint_states.effort[0]"], t + 7_000, torque)

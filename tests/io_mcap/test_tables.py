@@ -71,7 +71,8 @@ def test_bad_cell_names_file_column_line(tmp_path):
     sig, rep = read_table(p, ["torque", "speed"], salvage=True)
     v = sig["torque"].value
     assert v[0] == 1.0 and np.isnan(v[1]) and np.isnan(v[2]) and v[3] == 4.0
-    assert sig["torque"].flag.tolist() == [0, 2, 1, 0]  # 2 = bad cell, 1 = empty cell
+    flag = sig["torque"].flag
+    assert flag is not None and flag.tolist() == [0, 2, 1, 0]  # 2 = bad cell, 1 = empty cell
     assert rep.garbled == [(3, "torque: 'oops'")]
     assert sig["speed"].flag is None
 
