@@ -161,8 +161,9 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
             dbc = {**{b: list(v) for b, v in smap.dbc_per_bus.items()}, "*": list(smap.dbc)}
         dec = CanDecoder(dbc)
         series = dec.decode(frames, names)
-        unknown = {f"0x{k:X}" if isinstance(k, int) else str(k): int(v)
-                   for k, v in dict(dec.unknown_ids(frames)).items()}
+        unk = dec.unknown_ids(frames)
+        unknown = {f"{b}:0x{int(i):X}": int(c) for b, i, c in
+                   zip(unk["bus"], unk["arbitration_id"], unk["count"], strict=True)}
         return series, rep, unknown, bool(frames.absolute)
     if kind == "mcap":
         from pipelines.io.mcap_io import read_mcap

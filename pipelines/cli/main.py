@@ -61,6 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (PtoidError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         print(f"ptoid {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into head & co.
+        return 0
     except KeyboardInterrupt:
         print(f"ptoid {args.command}: interrupted", file=sys.stderr)
         return 130
