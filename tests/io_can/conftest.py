@@ -31,7 +31,7 @@ def random_messages(n: int, seed: int, *, fd: bool = True, remote: bool = True,
         is_fd = fd and not is_err and rng.random() < 0.2
         is_rem = remote and not is_fd and not is_err and rng.random() < 0.05
         size = int(rng.choice([0, 1, 8, 12, 24, 64])) if is_fd else int(rng.integers(0, 9))
-        ch = int(rng.integers(0, channels))
+        ch = int(rng.integers(0, len(names) if names else channels))
         out.append(can.Message(
             timestamp=round(t, 6), arbitration_id=int(rng.integers(0, 2**29 if ext else 2**11)),
             is_extended_id=ext, is_fd=is_fd, is_remote_frame=is_rem, is_error_frame=is_err,

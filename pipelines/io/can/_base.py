@@ -157,8 +157,8 @@ class CanLogReader:
         if not self.salvage:
             place = f"line {where}" if line else f"byte {where}"
             raise RecordingError(
-                f"{self.path}, {place}: {what}: {text!r}. The file is damaged or not a "
-                f"{self.format_name} file; pass salvage=True (ptoid ingest --salvage) to "
+                f"{self.path}, {place}: {what}: {text!r}. The file is damaged or not in "
+                f"the {self.format_name} format; pass salvage=True (ptoid ingest --salvage) to "
                 f"read the rest and list what was lost in the report")
         self.report.garbled.append((int(where), text))
 
@@ -211,7 +211,7 @@ class TextLogReader(CanLogReader):
                 self.report.truncated_at = offset + s
                 what = "the file ends inside this line (cut short?)"
             else:
-                what = f"cannot read this line as a {self.format_name} frame"
+                what = f"cannot read this line ({self.format_name} format)"
             self._garbled(line0 + int(g_line[j]), block[s:e].tobytes(), what)
 
 
