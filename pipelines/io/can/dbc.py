@@ -463,12 +463,13 @@ class CanDecoder:
             if m is not None:
                 r = r[m]
             number = raw_to_number(r, sp.field)
-            if sp.scale != 1.0:
-                value = np.multiply(number, sp.scale, dtype=np.float64)
-            else:
-                value = number.astype(np.float64)
-            if sp.offset != 0.0:
-                value += sp.offset
+            with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf payloads of floats
+                if sp.scale != 1.0:
+                    value = np.multiply(number, sp.scale, dtype=np.float64)
+                else:
+                    value = number.astype(np.float64)
+                if sp.offset != 0.0:
+                    value += sp.offset
             flag = None
             if sp.range_rule and self.j1939_ranges:
                 flag = j1939.range_flags(r, sp.field.length)
