@@ -61,7 +61,8 @@ class _Target:
     unit: str = ""
     times: list[int] = field(default_factory=list)  # scalar: one per sample
     values: list[Any] = field(default_factory=list)
-    raw: list[Any] = field(default_factory=list)  # block: offsets (raw units) per sample
+    raw: list[Any] = field(default_factory=list)  # block: stated offsets (raw units)
+    has_offsets: list[bool] = field(default_factory=list)  # block: per message
     starts: list[int] = field(default_factory=list)  # block: one per message
     counts: list[int] = field(default_factory=list)
     mult: list[float] = field(default_factory=list)
@@ -71,7 +72,12 @@ class _Target:
         value = np.array(self.values, dtype=np.float64)
         if self.kind == "block":
             counts = np.array(self.counts, dtype=np.int64)
-            raw = np.array(self.raw, dtype=np.float64)
+            first = np.cumsum(counts) - counts
+            # position in the block (rate_hz blocks), replaced by the stated offsets elsewhere
+            raw = (np.arange(value.size) - np.repeat(first, counts)).astype(np.float64)
+            has = np.array(self.has_offsets, dtype=bool)
+            if has.any():
+                raw[np.repeat(has, counts)] = np.array(self.raw, dtype=np.float64)
             mult = np.repeat(np.array(self.mult), counts)
             div = np.repeat(np.array(self.div), counts)
             time = np.repeat(np.array(self.starts, dtype=np.int64), counts)
@@ -160,12 +166,12 @@ class _TopicHandler:
             raise _Skip("the field is an array here but a scalar in earlier messages")
         raw, mult, div = timing
         n = len(v)
-        if raw is None:
-            raw = range(n)
-        elif len(raw) != n:
-            raise _Skip(f"{n} samples but {len(raw)} sample times")
+        if raw is not None:
+            if len(raw) != n:
+                raise _Skip(f"{n} samples but {len(raw)} sample times")
+            tg.raw.extend(raw)
+        tg.has_offsets.append(raw is not None)
         tg.values.extend(v)
-        tg.raw.extend(raw)
         tg.starts.append(t0)
         tg.counts.append(n)
         tg.mult.append(mult)
