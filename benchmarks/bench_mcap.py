@@ -70,7 +70,7 @@ def baseline(path: str, sources: list[str]) -> dict[str, tuple[np.ndarray, np.nd
             for src, fld in by_topic[channel.topic]:
                 times, values = acc[src]
                 get = msg.get if isinstance(msg, dict) else lambda k, m=msg: getattr(m, k)
-                v = get(fld)
+                v: Any = get(fld)
                 if isinstance(v, (int, float)):
                     times.append(message.log_time)
                     values.append(float(v))
