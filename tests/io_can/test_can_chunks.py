@@ -11,8 +11,7 @@ from conftest import random_messages, write_log
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipelines.io.can import iter_frames, read_frames
-from pipelines.io.can import _base
+from pipelines.io.can import _base, iter_frames, read_frames
 from pipelines.io.frames import FrameTable
 
 FIELDS = ("timestamp", "channel", "arbitration_id", "is_extended", "is_fd", "is_remote",

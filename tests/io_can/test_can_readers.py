@@ -16,7 +16,7 @@ from pipelines.io.frames import RecordingError
 # Tolerances: the files store µs (ASC, candump, TRC at 3 decimals of ms) or ns (BLF); python-can
 # returns float64 seconds since 1970, whose resolution there is 0.24 µs. 1 µs (2 µs for TRC,
 # whose start time is a float number of days) is the file's resolution plus that rounding.
-CASES = {
+CASES: dict[str, tuple[dict[str, object], dict[str, object], object, float]] = {
     # suffix: (writer kwargs, message options, our channel name from python-can's, tol)
     ".blf": ({}, {}, str, 1e-6),
     ".asc": ({}, {}, str, 1e-6),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import gzip
 import os
 from collections.abc import Callable, Iterator
-from typing import IO
+from typing import IO, cast
 
 import numpy as np
 
@@ -106,7 +106,7 @@ class CanLogReader:
     # -- helpers for the format modules ------------------------------------------------------
     def _open_binary(self) -> IO[bytes]:
         if self.path.lower().endswith(".gz"):
-            return gzip.open(self.path, "rb")
+            return cast(IO[bytes], gzip.open(self.path, "rb"))
         return open(self.path, "rb")
 
     def _channel_index(self, keys: np.ndarray, name_of: Callable[[int, int], str]

@@ -179,7 +179,7 @@ def parse_num(b: np.ndarray, s: int, e: int, exp10: int) -> tuple[int, bool]:
 
 
 @njit(cache=True, inline="always")
-def fnv(b: np.ndarray, s: int, e: int) -> int:
+def fnv(b: np.ndarray, s: int, e: int) -> np.int64:
     """64-bit FNV-1a hash of ``b[s:e]`` (as int64), keys candump's channel names."""
     h = np.uint64(14695981039346656037)
     for k in range(s, e):

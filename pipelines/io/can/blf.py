@@ -65,13 +65,13 @@ MIN_FRAME_OBJECT = 48
 
 @njit(cache=True, inline="always")
 def _u16(b: np.ndarray, p: int) -> int:
-    return np.int64(b[p]) | (np.int64(b[p + 1]) << 8)
+    return int(np.int64(b[p]) | (np.int64(b[p + 1]) << 8))
 
 
 @njit(cache=True, inline="always")
 def _u32(b: np.ndarray, p: int) -> int:
-    return (np.int64(b[p]) | (np.int64(b[p + 1]) << 8) | (np.int64(b[p + 2]) << 16)
-            | (np.int64(b[p + 3]) << 24))
+    return int(np.int64(b[p]) | (np.int64(b[p + 1]) << 8) | (np.int64(b[p + 2]) << 16)
+               | (np.int64(b[p + 3]) << 24))
 
 
 @njit(cache=True, inline="always")
@@ -217,7 +217,7 @@ def systemtime_ns(st: tuple[int, ...]) -> int | None:
     """SYSTEMTIME (year, month, weekday, day, hour, minute, second, ms), UTC, in ns."""
     try:
         dt = datetime.datetime(st[0], st[1], st[3], st[4], st[5], st[6],
-                               tzinfo=datetime.timezone.utc)
+                               tzinfo=datetime.UTC)
     except ValueError:
         return None
     return (calendar.timegm(dt.utctimetuple()) * 1000 + st[7]) * 1_000_000

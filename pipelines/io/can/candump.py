@@ -100,7 +100,7 @@ def _parse_line(b: np.ndarray, s: int, e: int, row: int, ts: np.ndarray, chan: n
     r0 = skip_ws(b, f1, e)
     if r0 < e:
         r1 = _scan.tok_end(b, r0, e)
-        if r1 - r0 != 1 or not (b[r0] in (82, 84, 114, 116)):  # R T r t
+        if r1 - r0 != 1 or b[r0] not in (82, 84, 114, 116):  # R T r t
             return False
         if skip_ws(b, r1, e) != e:
             return False
