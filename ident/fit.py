@@ -1,0 +1,231 @@
+"""``ident.fit``: identify a driveline from a signal table, with model selection.
+
+Steps: validate the table; fit the requested model (or, with ``model="auto"``, every
+candidate) with the characteristic (equation-error) estimator; pick by BIC; refine with the
+dynamic (output-error) estimator when the excitation is measured (``load_torque``) and
+``estimator`` allows it; then compute the fitted model's natural frequencies (inertias from
+the dynamic fit or the driveline file), its effective resonance at the recording's operating
+point, and the data-based estimate (H1 with a measured load, output-only otherwise).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import lmfit
+import numpy as np
+import pandas as pd
+
+from ident.params import MODELS, EstimatorOutput, IdentificationError
+from ident.result import (
+    EventStats,
+    FitResult,
+    autocorrelation,
+    fit_percent,
+    parameter_estimates,
+)
+from ident.signal_table import validate_signal_table
+from sim.driveline import Driveline, two_inertia
+from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipClutch
+
+Estimator = Literal["auto", "characteristic", "dynamic"]
+
+
+def fitted_driveline(params: Mapping[str, float], model: str, i1: float, i2: float,
+                     speed: float | None = None) -> Driveline:
+    """The two-inertia driveline of fitted parameters (referred values, SI)."""
+    els: list[Element] = []
+    if model == "backlash":
+        els.append(Backlash(float(params["backlash"])))
+    elif model == "overrun":
+        els.append(Overrun())
+    elif model == "freeplay-overrun":
+        els += [FreePlay(float(params["freeplay"])), Overrun()]
+    elif model == "slip":
+        ts = float(params["slip_torque"])
+        tb = params.get("breakaway_torque")
+        els.append(SlipClutch(ts, None if tb is None else max(float(tb), ts)))
+    elif model == "hardening":
+        els.append(Hardening(float(params["k1"])))
+    d = two_inertia(i1, i2, float(params["k"]), float(params.get("c", 0.0)),
+                    elements=tuple(els), name=f"fitted-{model}")
+    return d if speed is None else replace(d, speed=speed)
+
+
+def _inertias(out: EstimatorOutput, driveline: Driveline | None) -> tuple[float, float, str]:
+    p = out.params
+    i1 = p["I1"].value if "I1" in p else None
+    i2 = p["I2"].value if "I2" in p else None
+    src = "fit"
+    if driveline is not None:
+        iv = driveline.inertia_vector
+        j = driveline.measured_shaft
+        d1, d2 = float(iv[j]), float(iv[j + 1])
+        if i1 is None or not p["I1"].vary:
+            i1, src = d1, "driveline" if i2 is None or not p["I2"].vary else "fit+driveline"
+        if i2 is None:
+            i2 = d2
+            src = "driveline" if src == "driveline" else "fit+driveline"
+    if i1 is None or i2 is None:
+        missing = [n for n, v in (("I1", i1), ("I2", i2)) if v is None]
+        raise IdentificationError(
+            f"no value for {' and '.join(missing)}: give --driveline CONFIG with the "
+            "inertias, or record load_torque (and drive_torque for I1) for the dynamic fit")
+    return float(i1), float(i2), src
+
+
+def _states(out: EstimatorOutput) -> tuple[EventStats | None, EventStats | None]:
+    ex = out.extra
+    dis = EventStats.from_mask(~np.asarray(ex["engaged"], bool)) if "engaged" in ex else None
+    slip = EventStats.from_mask(np.asarray(ex["slipping"], bool)) if "slipping" in ex else None
+    return dis, slip
+
+
+def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline | None,
+         params: lmfit.Parameters | None, method: str,
+         start: Mapping[str, float] | None) -> EstimatorOutput:
+    if estimator == "characteristic":
+        from ident.characteristic import fit_characteristic
+
+        return fit_characteristic(table, model, params=params, method=method)
+    from ident.dynamic import fit_dynamic
+
+    return fit_dynamic(table, model, driveline=driveline, params=params, method=method,
+                       start=dict(start) if start else None)
+
+
+def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "auto",
+        driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
+        method: str = "least_squares", operating_point: bool = True) -> FitResult:
+    """Identify the driveline's parameters from a signal table.
+
+    Parameters
+    ----------
+    table : DataFrame
+        The signal table (``time`` s; ``torque`` N·m; ``speed_in``, ``speed_out`` rad/s;
+        optional angles, ``load_torque``, ``drive_torque``).
+    model : str
+        ``"auto"`` (fit every candidate, pick by BIC) or one of ``linear``, ``backlash``,
+        ``overrun``, ``freeplay-overrun``, ``slip``, ``hardening``.
+    estimator : {"auto", "characteristic", "dynamic"}
+        ``auto``: characteristic fit, refined by the dynamic fit when ``load_torque`` is
+        measured.
+    driveline : Driveline, optional
+        Known values (inertias) from a driveline file.
+    params : lmfit.Parameters, optional
+        Overrides: fix parameters (``vary=False``), set bounds or start values.
+    method : str
+        lmfit minimiser method of the least-squares polish.
+    operating_point : bool
+        Compute the non-linear effective resonance at the recording's operating point.
+    """
+    t0 = time.perf_counter()
+    validate_signal_table(table, required=("torque",), source="fit")
+    have_speeds = {"speed_in", "speed_out"} <= set(table.columns) or \
+        {"angle_in", "angle_out"} <= set(table.columns)
+    if not have_speeds:
+        raise IdentificationError(
+            "the recording has no speed (or angle) channels on both sides of the shaft: the "
+            "twist cannot be reconstructed; map speed_in and speed_out in signals.toml")
+    if model != "auto" and model not in MODELS:
+        raise IdentificationError(f"unknown model {model!r}; choose auto or one of "
+                                  f"{', '.join(MODELS)}")
+    if estimator not in ("auto", "characteristic", "dynamic"):
+        raise IdentificationError(f"unknown estimator {estimator!r}")
+    models = list(MODELS) if model == "auto" else [model]
+    first = "dynamic" if estimator == "dynamic" else "characteristic"
+    outs: dict[str, EstimatorOutput] = {}
+    cands: list[dict[str, Any]] = []
+    for m in models:
+        try:
+            o = _run(first, table, m, driveline, params, method, None)
+        except IdentificationError as exc:
+            if len(models) == 1:
+                raise
+            cands.append({"model": m, "success": False, "bic": None, "aic": None,
+                          "message": str(exc)})
+            continue
+        outs[m] = o
+        cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
+                      "message": o.message})
+    t_sel = time.perf_counter()
+    ok = {m: o for m, o in outs.items() if o.success}
+    if not ok:
+        if not outs:
+            raise IdentificationError("no candidate model could be fitted: " + "; ".join(
+                f"{c['model']}: {c['message']}" for c in cands))
+        best = min(outs, key=lambda m: outs[m].bic)
+    else:
+        best = min(ok, key=lambda m: ok[m].bic)
+    out = outs[best]
+    if estimator == "auto" and "load_torque" in table.columns:
+        start = {k: p.value for k, p in out.params.items()}
+        try:
+            dyn = _run("dynamic", table, best, driveline, params, method, start)
+            if dyn.success:
+                out = dyn
+        except IdentificationError:
+            pass
+    t_fit = time.perf_counter()
+    return _result(table, out, best, driveline, cands if model == "auto" else [],
+                   operating_point, {"select_s": t_sel - t0, "fit_s": t_fit - t0})
+
+
+def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
+            driveline: Driveline | None, cands: list[dict[str, Any]], operating_point: bool,
+            timing: dict[str, float]) -> FitResult:
+    from ident.spectral import h1_modal, output_only
+    from sim.modal import modal_analysis
+
+    pe = parameter_estimates(out)
+    fp = {ch: fit_percent(out.measured[ch], out.predicted[ch]) for ch in out.measured}
+    first = next(iter(out.measured), None)
+    acf = (autocorrelation(out.measured[first] - out.predicted[first]) if first
+           else np.full(20, np.nan))
+    dis, slip = _states(out)
+    res = FitResult(model=model, estimator=out.estimator, parameters=pe, success=out.success,
+                    message=out.message, fit_percent=fp, aic=out.aic, bic=out.bic,
+                    n_data=out.n_data, residual_acf=acf, disengaged=dis, slipping=slip,
+                    candidates=cands, timing_s=timing)
+    values = {k: v.value for k, v in pe.items()}
+    try:
+        i1, i2, src = _inertias(out, driveline)
+        d = fitted_driveline(values, model, i1, i2)
+        y0 = values.get("twist_offset")
+        twist = None if y0 is None or model != "hardening" else np.array([abs(y0)])
+        m = modal_analysis(d, operating_twist=twist)
+        res.natural_frequencies = [float(x) for x in m.natural_frequencies]
+        res.damping_ratios = [float(x) for x in m.damping_ratios]
+        res.inertia_source = src
+        if operating_point and model != "linear" and res.success:
+            res.effective_resonance = _effective_resonance(table, d)
+    except IdentificationError as exc:
+        res.inertia_source = str(exc)
+    try:
+        est = h1_modal(table) if "load_torque" in table.columns else output_only(table)
+        res.data_estimate = est.to_dict()
+    except IdentificationError as exc:
+        res.data_estimate = {"error": str(exc)}
+    return res
+
+
+def _effective_resonance(table: pd.DataFrame, d: Driveline) -> float | None:
+    """Peak of the non-linear stepped-sine response at the record's mean torque and
+    excitation level (load fluctuation if measured, else the torque fluctuation)."""
+    from sim.frequency import stepped_sine
+    from sim.modal import modal_analysis
+
+    tq = table["torque"].to_numpy(dtype=float)
+    mean = float(np.nanmean(tq))
+    src = table["load_torque"] if "load_torque" in table.columns else table["torque"]
+    level = float(np.nanstd(src.to_numpy(dtype=float)) * np.sqrt(2.0))
+    fn = float(modal_analysis(d).natural_frequencies[0])
+    f = np.geomspace(0.3 * fn, 2.0 * fn, 30)
+    try:
+        sw = stepped_sine(d, f, mean, level, direction="up", periods=6)
+    except Exception:  # a non-linear operating point the sweep cannot settle
+        return None
+    return sw.peak("up", "twist_rate_amp")[0]

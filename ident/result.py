@@ -1,0 +1,239 @@
+"""The identification result: a declared object with ``to_dict()`` and a readable report."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ident.params import EstimatorOutput, unit_of
+
+Z95 = 1.959963984540054
+
+
+@dataclass
+class ParameterEstimate:
+    """One fitted parameter (SI units, referred to the reference shaft).
+
+    ``ci95`` is value ± 1.96·stderr (the linearised 95 % interval); ``None`` when the
+    parameter was fixed or its standard error could not be estimated.
+    """
+
+    name: str
+    value: float
+    stderr: float | None
+    ci95: tuple[float, float] | None
+    unit: str
+    vary: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"value": self.value, "stderr": self.stderr,
+                "ci95": list(self.ci95) if self.ci95 else None, "unit": self.unit,
+                "vary": self.vary}
+
+
+def parameter_estimates(out: EstimatorOutput) -> dict[str, ParameterEstimate]:
+    """Estimates with 95 % intervals from an estimator's lmfit parameters."""
+    res = {}
+    for name, p in out.params.items():
+        se = None if p.stderr is None or not np.isfinite(p.stderr) else float(p.stderr)
+        ci = (float(p.value) - Z95 * se, float(p.value) + Z95 * se) if se is not None else None
+        res[name] = ParameterEstimate(name, float(p.value), se, ci, unit_of(name),
+                                      bool(p.vary))
+    return res
+
+
+def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
+    """NRMSE fit 100·(1 − ‖y − ŷ‖/‖y − ȳ‖), percent (NaN samples ignored)."""
+    ok = np.isfinite(y) & np.isfinite(yhat)
+    y, yhat = y[ok], yhat[ok]
+    den = float(np.linalg.norm(y - y.mean()))
+    return float(100.0 * (1.0 - np.linalg.norm(y - yhat) / den)) if den > 0 else float("nan")
+
+
+def autocorrelation(r: np.ndarray, lags: int = 20) -> np.ndarray:
+    """Sample autocorrelation of a residual at lags 1..``lags``."""
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)] - np.nanmean(r)
+    den = float(np.dot(r, r))
+    if den == 0 or r.size <= lags:
+        return np.full(lags, np.nan)
+    return np.array([float(np.dot(r[:-k], r[k:]) / den) for k in range(1, lags + 1)])
+
+
+@dataclass
+class EventStats:
+    """Share of time and number of events of a state (disengaged, slipping)."""
+
+    share: float
+    events: int
+
+    def to_dict(self) -> dict[str, float | int]:
+        """JSON-ready form."""
+        return {"share": self.share, "events": self.events}
+
+    @classmethod
+    def from_mask(cls, mask: np.ndarray) -> EventStats:
+        """Statistics of a boolean state mask (events = entries into the state)."""
+        m = np.asarray(mask, dtype=bool)
+        if m.size == 0:
+            return cls(float("nan"), 0)
+        entries = int(np.count_nonzero(m[1:] & ~m[:-1]) + (1 if m[0] else 0))
+        return cls(float(np.mean(m)), entries)
+
+
+@dataclass
+class FitResult:
+    """Identification of one recording against one model.
+
+    Attributes
+    ----------
+    model : str
+        The element set (``linear``, ``backlash``, ``overrun``, ``freeplay-overrun``,
+        ``slip``, ``hardening``).
+    estimator : str
+        ``characteristic`` (equation error) or ``dynamic`` (output error).
+    parameters : dict of str → ParameterEstimate
+        Values, standard errors, 95 % intervals and units.
+    success : bool
+        Converged and passed the identifiability checks.
+    message : str
+        Why not, or the optimiser's message.
+    fit_percent : dict of str → float
+        NRMSE fit per fitted channel, percent.
+    aic, bic : float
+        Information criteria (lmfit's definitions).
+    residual_acf : ndarray
+        Autocorrelation of the first channel's residual at lags 1-20.
+    disengaged, slipping : EventStats or None
+        Overrun/contact and slip statistics of the fitted model on the record.
+    natural_frequencies, damping_ratios : list of float
+        Linear small-signal modes of the fitted model (Hz; empty without inertias).
+    inertia_source : str
+        Where the inertias came from (``fit``, ``driveline``, or why there are none).
+    effective_resonance : float or None
+        Resonance of the non-linear fitted model at the recording's operating point
+        (stepped sine at the mean torque and excitation level), Hz.
+    data_estimate : dict
+        The data-based natural frequency and damping (H1 or output-only).
+    candidates : list of dict
+        Every model tried (model, success, BIC, AIC, message) when ``model="auto"``.
+    """
+
+    model: str
+    estimator: str
+    parameters: dict[str, ParameterEstimate]
+    success: bool
+    message: str
+    fit_percent: dict[str, float]
+    aic: float
+    bic: float
+    n_data: int
+    residual_acf: np.ndarray
+    disengaged: EventStats | None = None
+    slipping: EventStats | None = None
+    natural_frequencies: list[float] = field(default_factory=list)
+    damping_ratios: list[float] = field(default_factory=list)
+    inertia_source: str = ""
+    effective_resonance: float | None = None
+    data_estimate: dict[str, Any] = field(default_factory=dict)
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+    timing_s: dict[str, float] = field(default_factory=dict)
+
+    def value(self, name: str) -> float:
+        """A parameter's value (SI)."""
+        return self.parameters[name].value
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (NaN → None)."""
+        def clean(x: Any) -> Any:
+            if isinstance(x, float) and not math.isfinite(x):
+                return None
+            if isinstance(x, dict):
+                return {k: clean(v) for k, v in x.items()}
+            if isinstance(x, list | tuple):
+                return [clean(v) for v in x]
+            if isinstance(x, np.ndarray):
+                return clean(x.tolist())
+            if isinstance(x, np.floating | np.integer):
+                return clean(x.item())
+            return x
+
+        return clean({
+            "model": self.model, "estimator": self.estimator, "success": self.success,
+            "message": self.message,
+            "parameters": {k: v.to_dict() for k, v in self.parameters.items()},
+            "total_play": (2 * self.parameters["backlash"].value
+                           if "backlash" in self.parameters else None),
+            "fit_percent": self.fit_percent, "aic": self.aic, "bic": self.bic,
+            "n_data": self.n_data, "residual_acf": self.residual_acf,
+            "disengaged": self.disengaged.to_dict() if self.disengaged else None,
+            "slipping": self.slipping.to_dict() if self.slipping else None,
+            "natural_frequencies_hz": self.natural_frequencies,
+            "damping_ratios": self.damping_ratios, "inertia_source": self.inertia_source,
+            "effective_resonance_hz": self.effective_resonance,
+            "data_estimate": self.data_estimate, "candidates": self.candidates,
+            "timing_s": self.timing_s,
+        })
+
+    def report(self) -> str:
+        """A readable summary in the manner of lmfit's ``fit_report``."""
+        lines = [f"[[Model]] {self.model} ({self.estimator} fit)"
+                 + ("" if self.success else "   ** NOT CONVERGED / UNIDENTIFIABLE **")]
+        if self.message:
+            lines.append(f"    {self.message}")
+        lines.append("[[Fit statistics]]")
+        lines.append(f"    data points = {self.n_data}")
+        for ch, fp in self.fit_percent.items():
+            lines.append(f"    fit {ch:<10s} = {fp:.2f} %")
+        lines.append(f"    AIC = {self.aic:.2f}   BIC = {self.bic:.2f}")
+        if self.residual_acf.size and np.isfinite(self.residual_acf[0]):
+            lines.append(f"    residual autocorrelation lag 1 = {self.residual_acf[0]:.3f}")
+        lines.append("[[Parameters]]")
+        for p in self.parameters.values():
+            if not p.vary:
+                lines.append(f"    {p.name:<17s} = {p.value:12.6g} {p.unit:<10s} (fixed)")
+                continue
+            if p.stderr is not None and p.ci95 is not None:
+                rel = f" ({100 * p.stderr / abs(p.value):.2f}%)" if p.value else ""
+                lines.append(f"    {p.name:<17s} = {p.value:12.6g} +/- {p.stderr:.3g}{rel} "
+                             f"{p.unit:<10s} 95%: [{p.ci95[0]:.6g}, {p.ci95[1]:.6g}]")
+            else:
+                lines.append(f"    {p.name:<17s} = {p.value:12.6g} {p.unit:<10s} "
+                             "(stderr not estimated)")
+        if "backlash" in self.parameters:
+            lines.append(f"    total play 2·γ0     = {2 * self.parameters['backlash'].value:.6g} "
+                         "rad")
+        for name, st in (("disengaged", self.disengaged), ("slipping", self.slipping)):
+            if st is not None:
+                lines.append(f"[[{name.capitalize()}]] {st.share:.1%} of the time, "
+                             f"{st.events} event(s)")
+        lines.append("[[Natural frequencies]]")
+        if self.natural_frequencies:
+            for f, z in zip(self.natural_frequencies, self.damping_ratios, strict=True):
+                lines.append(f"    model (linear, in contact): {f:.4g} Hz, damping ratio "
+                             f"{z:.3g}  [inertias: {self.inertia_source}]")
+        else:
+            lines.append(f"    model: not available ({self.inertia_source})")
+        if self.effective_resonance is not None:
+            lines.append(f"    model at the operating point (non-linear sweep): "
+                         f"{self.effective_resonance:.4g} Hz")
+        if self.data_estimate:
+            d = self.data_estimate
+            if "natural_frequency_hz" in d:
+                lines.append(f"    data ({d['method']}): {d['natural_frequency_hz']:.4g} Hz, "
+                             f"damping ratio {d['damping_ratio']:.3g}")
+            elif "error" in d:
+                lines.append(f"    data: not available ({d['error']})")
+        if self.candidates:
+            lines.append("[[Model selection]] (by BIC; lower is better)")
+            for c in sorted(self.candidates,
+                            key=lambda c: (not c["success"], c.get("bic") or np.inf)):
+                bic = f"{c['bic']:.2f}" if c.get("bic") is not None else "—"
+                mark = "  <- selected" if c["model"] == self.model else ""
+                lines.append(f"    {c['model']:<17s} BIC {bic:>12s}  "
+                             f"{'ok' if c['success'] else c.get('message', 'failed')}{mark}")
+        return "\n".join(lines)
