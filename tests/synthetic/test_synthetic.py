@@ -200,7 +200,8 @@ def test_mcap_writer_reads_back(tmp_path, rec):
         summary = reader.get_summary()
         assert summary is not None
         for schema, channel, message in reader.iter_messages(log_time_order=True):
-            assert schema is not None and schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            assert schema is not None and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
             assert message.log_time == message.publish_time
             topics[channel.topic].append((message.log_time, json.loads(message.data)))
     n = len(tele)
