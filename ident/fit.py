@@ -11,8 +11,8 @@ point, and the data-based estimate (H1 with a measured load, output-only otherwi
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any, Literal
 
 import lmfit
