@@ -28,6 +28,7 @@ COMMANDS: tuple[str, ...] = (
     "ingest",
     "channels",
     "init_signals",
+    "fit",
 )
 
 

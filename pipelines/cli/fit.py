@@ -1,0 +1,89 @@
+"""``ptoid fit RECORDING|signals.parquet --signals MAP [--driveline CONFIG] [--model …]``.
+
+Identifies stiffness, damping and the non-linear elements of the driveline from a recording
+(ingested through the channel map) or a saved signal table; prints an lmfit-style report and
+writes the result as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import lmfit
+
+from ident.params import MODELS, PARAMETERS
+from pipelines.config import load_config
+from pipelines.ingest import read_signal_table
+from sim.errors import ConfigError
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``fit`` sub-command."""
+    p = subparsers.add_parser(
+        "fit", help="identify stiffness, damping, backlash, overrun and slip from a recording",
+        description="Fit the non-linear driveline model to a recording (characteristic fit, "
+        "refined by the dynamic fit when the load torque is measured).")
+    p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or signal table")
+    p.add_argument("--signals", metavar="MAP", help="channel map (needed for recordings)")
+    p.add_argument("--driveline", metavar="CONFIG", help="TOML or preset with known inertias")
+    p.add_argument("--model", default="auto", choices=["auto", *MODELS])
+    p.add_argument("--estimator", default="auto", choices=["auto", "characteristic", "dynamic"])
+    p.add_argument("--method", default="least_squares", help="lmfit method of the polish")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a parameter (SI units), e.g. --fix c=40")
+    p.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI",
+                   help="bound a parameter, e.g. --bound k=1000:10000")
+    p.add_argument("--json", metavar="FILE", help="write the result as JSON ('-' for stdout)")
+    p.add_argument("--no-operating-point", action="store_true",
+                   help="skip the non-linear sweep at the operating point")
+    p.set_defaults(func=run)
+
+
+def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
+    if not fix and not bound:
+        return None
+    pars = lmfit.Parameters()
+    for item, kind in [(f, "fix") for f in fix] + [(b, "bound") for b in bound]:
+        name, sep, val = item.partition("=")
+        name = name.strip()
+        if not sep or name not in PARAMETERS:
+            raise ConfigError(f"expected NAME={'VALUE' if kind == 'fix' else 'LO:HI'} with "
+                              f"NAME one of {', '.join(PARAMETERS)}, found {item!r}",
+                              field=f"--{kind}")
+        try:
+            if kind == "fix":
+                pars.add(name, value=float(val), vary=False)
+            else:
+                lo, _, hi = val.partition(":")
+                lo_v = float(lo) if lo.strip() else -float("inf")
+                hi_v = float(hi) if hi.strip() else float("inf")
+                if name in pars:
+                    pars[name].set(min=lo_v, max=hi_v)
+                else:
+                    mid = (lo_v + hi_v) / 2 if abs(lo_v) < 1e300 and abs(hi_v) < 1e300 else 1.0
+                    pars.add(name, value=mid, min=lo_v, max=hi_v)
+        except ValueError:
+            raise ConfigError(f"not a number in {item!r}", field=f"--{kind}") from None
+    return pars
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit and report."""
+    from ident.fit import fit
+
+    table = read_signal_table(Path(args.recording), args.signals)
+    driveline = load_config(args.driveline).driveline if args.driveline else None
+    res = fit(table, args.model, estimator=args.estimator, driveline=driveline,
+              params=_overrides(args.fix, args.bound), method=args.method,
+              operating_point=not args.no_operating_point)
+    print(res.report())
+    if args.json:
+        text = json.dumps(res.to_dict(), indent=1)
+        if args.json == "-":
+            print(text)
+        else:
+            Path(args.json).write_text(text)
+    return 0 if res.success else 1
