@@ -135,6 +135,38 @@ class PayloadWords:
             return field.msb_position == 8 * ws
         return field.start - 8 * ws + field.length == 64
 
+    def number(self, field: BitField) -> np.ndarray:
+        """The field as a number: uint64 (unsigned), int64 (signed) or float64 (floats).
+
+        For integers in one word this is two shifts: left until the field's MSB is bit 63,
+        then right by ``64 - length`` (arithmetic for signed fields, which sign-extends).
+        Floats and 9-byte fields go through :meth:`raw` and :func:`raw_to_number`.
+        """
+        ws = self.window_start(field)
+        length = field.length
+        if field.big_endian:
+            left = field.msb_position - 8 * ws
+        else:
+            left = 64 - (field.start - 8 * ws) - length
+        if field.is_float or left < 0 or left + length > 64:  # float, or 9 bytes
+            return raw_to_number(self.raw(field), field)
+        word = self.word(ws, field.big_endian)
+        right = 64 - length
+        x = word << np.uint64(left) if left else word
+        if field.signed:
+            x = x.view(np.int64)
+            if right:
+                if left:
+                    np.right_shift(x, np.int64(right), out=x)
+                else:
+                    x = x >> np.int64(right)
+        elif right:
+            if left:
+                np.right_shift(x, np.uint64(right), out=x)
+            else:
+                x = x >> np.uint64(right)
+        return x
+
     def raw(self, field: BitField) -> np.ndarray:
         """The field's bits as unsigned integers (uint64), right aligned."""
         length = field.length

@@ -45,6 +45,8 @@ from sim.errors import PtoidError
 
 #: Bus key of the default DBC(s) in a per-bus specification.
 DEFAULT_BUS = "*"
+#: Above this many messages to decode, distinct ids are listed first and absent messages skipped.
+_PREFILTER_MESSAGES = 8
 
 DbcSource: TypeAlias = str | os.PathLike[str] | Database
 DbcSpec: TypeAlias = (DbcSource | Sequence[DbcSource]
@@ -212,10 +214,22 @@ class _Frames:
         self.ids = np.asarray(frames.arbitration_id, dtype=np.uint32)
         self.data_ok = ~(np.asarray(frames.is_remote, bool) | np.asarray(frames.is_error, bool))
         self._pgn: np.ndarray | None = None
+        self._present: tuple[frozenset[int], frozenset[int]] | None = None
+        #: Check the distinct ids before scanning for a message (pays off for many messages).
+        self.prefilter = False
         self._scope_ok: dict[str | None, np.ndarray | None] = {}
         n_codes = max(len(frames.channels), int(frames.channel.max()) + 1 if len(frames) else 0)
         self.bus_names = [frames.channels[i] if i < len(frames.channels) else str(i)
                           for i in range(n_codes)]
+
+    def may_hold(self, plan: _MessagePlan) -> bool:
+        """Cheap pre-check against the distinct identifiers (computed once, on demand)."""
+        if self._present is None:
+            uniq = np.asarray(pd.unique(self.ids), dtype=np.uint32)
+            self._present = (frozenset(uniq.tolist()),
+                             frozenset(j1939.pgns(uniq).tolist()))
+        return plan.pgn in self._present[1] if plan.is_j1939 else (
+            plan.frame_id in self._present[0])
 
     @property
     def pgn(self) -> np.ndarray:
@@ -357,6 +371,8 @@ class CanDecoder:
         raise AssertionError(plan.scope)
 
     def _rows(self, plan: _MessagePlan, fr: _Frames) -> np.ndarray:
+        if fr.prefilter and not fr.may_hold(plan):
+            return np.zeros(0, np.intp)
         if plan.is_j1939:
             mask, value = j1939.pgn_match_mask(plan.pgn)
             if plan.source_address is not None:
@@ -401,6 +417,7 @@ class CanDecoder:
         """
         targets = self._resolve(names)
         fr = _Frames(frames)
+        fr.prefilter = len(targets) > _PREFILTER_MESSAGES
         out: dict[str, SignalSeries] = {}
         for plan, sigs in targets.values():
             rows = self._rows(plan, fr)
@@ -418,9 +435,13 @@ class CanDecoder:
         words = PayloadWords(np.take(frames.data, rows, axis=0))
         dlc = np.take(frames.dlc, rows)
         min_dlc = int(dlc.min())
+        # time and source address are shared by the signals of the message: read-only
         ts = np.take(frames.timestamp, rows)
+        ts.setflags(write=False)
         sa = (j1939.source_addresses(np.take(frames.arbitration_id, rows)) if plan.is_j1939
               else None)
+        if sa is not None:
+            sa.setflags(write=False)
         raws: dict[str, np.ndarray] = {}
         masks: dict[str, np.ndarray | None] = {}
         mux_sel: dict[tuple[str, tuple[int, ...]], np.ndarray] = {}
@@ -458,11 +479,12 @@ class CanDecoder:
         out: dict[str, SignalSeries] = {}
         for s in sigs:
             sp = plan.signals[s]
-            r = raw(s)
             m = mask(s)
+            cached = raws.get(s)  # multiplexers: raw bits already extracted
+            number = (raw_to_number(cached, sp.field) if cached is not None
+                      else words.number(sp.field))
             if m is not None:
-                r = r[m]
-            number = raw_to_number(r, sp.field)
+                number = number[m]
             with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf payloads of floats
                 if sp.scale != 1.0:
                     value = np.multiply(number, sp.scale, dtype=np.float64)
@@ -472,7 +494,7 @@ class CanDecoder:
                     value += sp.offset
             flag = None
             if sp.range_rule and self.j1939_ranges:
-                flag = j1939.range_flags(r, sp.field.length)
+                flag = j1939.range_flags(number, sp.field.length)  # unsigned: raw == number
                 if flag is not None:
                     value[flag != 0] = np.nan
             if flag is None:
@@ -558,6 +580,7 @@ class CanDecoder:
             message and signal).
         """
         fr = _Frames(frames)
+        fr.prefilter = True
         rows: list[dict[str, object]] = []
         for s in self._scopes:
             for p in s.plans:
