@@ -30,5 +30,8 @@ bench: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/python examples/crolla1978.py --out docs/figures
 
+data: $(STAMP)
+	$(BIN)/ptoid synth data/synthetic
+
 clean:
 	rm -rf $(VENV) build *.egg-info
