@@ -541,3 +541,23 @@ def test_requested_names_keep_order_and_empty_series() -> None:
     out = dec.decode(FrameTable.empty(), names)
     assert list(out) == names
     assert out["EEC1.EngSpeed"].unit == "rpm" and len(out["EEC1.EngSpeed"]) == 0
+
+
+def test_many_messages_prefilter_agrees_with_single_requests() -> None:
+    """With many messages the decoder lists distinct ids first; results must not change."""
+    msgs = [Message(0x200 + k, f"M{k}", 8,
+                    [Signal("V", 8 * (k % 7), 16, "little_endian", k % 2 == 1,
+                            conversion=BaseConversion.factory(0.5, k))])
+            for k in range(20)]
+    db = Database(messages=msgs)
+    rng = np.random.default_rng(5)
+    ft, _ = random_frames(np.array([0x200, 0x205, 0x213, 0x7FF]), np.zeros(4, bool), 500, rng)
+    dec = CanDecoder(db)
+    every = dec.decode(ft)
+    assert len(every) == 20
+    for name in ("M0.V", "M5.V", "M19.V", "M3.V"):
+        one = dec.decode(ft, [name])[name]
+        assert one.time.tolist() == every[name].time.tolist()
+        assert one.value.tolist() == every[name].value.tolist()
+    assert len(every["M3.V"]) == 0 and len(every["M19.V"]) > 0
+    assert not every["M0.V"].time.flags.writeable  # shared by the message's signals
