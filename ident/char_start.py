@@ -1,0 +1,228 @@
+"""Start values from the data and the global stage on the threshold parameters.
+
+Used by :func:`ident.characteristic.fit_characteristic` before any iterative fit, so that the
+fit never starts where the threshold parameters (dead band, engagement twist) leave it
+without a gradient.
+
+Start values (:func:`data_start`)
+    A robust (trimmed) linear regression of the torque on the twist in the *loaded* region
+    (``|T|`` above a threshold of a few noise levels), where every model is linear in
+    ``k``, ``c`` and the nuisance terms::
+
+        T = k·(y_base + offset + drift·t) − k·γ0·sign(T) + c·ẏ          (backlash)
+        T = k·(y_base + offset + drift·t − γ0) + c·ẏ                    (free play + overrun)
+
+    so the dead band comes from the intercepts of the two flanks, the offset from their
+    centre, and the drift from the slope in time, in one solve.
+Global stage (:func:`grid_thresholds`)
+    A coarse grid over the 1-2 threshold parameters (γ0 and the twist offset) around the
+    start, with ``k`` and ``c`` solved linearly for every grid point on a subsample (the hard
+    contact mask, without the ElastoBacklash correction near contact), then a finer grid
+    around the best point. The grid spans a factor of 3 either way, so starts 50 % off are
+    inside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ident.twist import TwistRecord
+
+
+def noise_scale(x: np.ndarray) -> float:
+    """Noise standard deviation of a sampled signal from its second differences (robust MAD).
+
+    White noise of standard deviation σ gives second differences of standard deviation
+    σ·√6; a smooth signal sampled fast adds little to them.
+    """
+    if x.size < 5:
+        return 0.0
+    d2 = np.diff(x, 2)
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    return 1.4826 * mad / np.sqrt(6.0)
+
+
+def trimmed_lstsq(a: np.ndarray, b: np.ndarray, n_iter: int = 2,
+                  cut: float = 4.0) -> np.ndarray:
+    """Least squares ``a·x ≈ b`` with outliers beyond ``cut`` robust SDs trimmed and refit."""
+    keep = np.ones(b.size, dtype=bool)
+    x = np.linalg.lstsq(a, b, rcond=None)[0]
+    for _ in range(n_iter):
+        r = b - a @ x
+        s = 1.4826 * float(np.median(np.abs(r[keep]))) + 1e-300
+        new = np.abs(r) < cut * s
+        if new.sum() < a.shape[1] + 2 or np.array_equal(new, keep):
+            break
+        keep = new
+        x = np.linalg.lstsq(a[keep], b[keep], rcond=None)[0]
+    return x
+
+
+def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarray,
+               vary_offset: bool, drift: float, vary_drift: bool,
+               gap_known: float | None = None) -> dict[str, float | np.ndarray]:
+    """Start values of ``k``, ``c``, the nuisance terms and the model's threshold.
+
+    Parameters
+    ----------
+    model : str
+        Candidate model (not ``slip``: see :mod:`ident.slip_segments`).
+    rec : TwistRecord
+        The record.
+    threshold : float
+        Torque above which a sample counts as loaded (in contact), N·m.
+    offsets : ndarray
+        Current twist offsets per segment, rad (used where not varied).
+    vary_offset, vary_drift : bool
+        Whether the offsets / the drift are estimated.
+    drift : float
+        Current drift, rad/s (used when not varied).
+    gap_known : float, optional
+        Value of the threshold parameter held fixed by the caller, rad.
+
+    Returns
+    -------
+    dict
+        ``k``, ``c``, ``offsets`` (array), ``drift``, and ``gap`` (γ0 for backlash and free
+        play, else 0), ``k1`` for hardening.
+    """
+    tq, y0, yd, t, seg = rec.torque, rec.twist, rec.twist_rate, rec.time, rec.segment
+    nseg = rec.n_segments
+    if model in ("linear", "hardening"):
+        m = np.ones(tq.size, dtype=bool)
+    elif model == "backlash":
+        m = np.abs(tq) > threshold
+    else:
+        m = tq > threshold
+    ym = y0[m].copy()
+    if not vary_drift:
+        ym += drift * t[m]
+    if not vary_offset:
+        ym += offsets[seg[m]]
+    cols = [ym, yd[m]]
+    if vary_drift:
+        cols.append(t[m])
+    if vary_offset:
+        for s in range(nseg):
+            cols.append((seg[m] == s).astype(float))
+    gap_col = None
+    if model == "backlash" and gap_known is None:
+        gap_col = len(cols)
+        cols.append(np.sign(tq[m]))
+    elif model == "freeplay-overrun" and gap_known is None and not vary_offset:
+        gap_col = len(cols)
+        cols.append(np.ones(int(m.sum())))
+    rhs = tq[m].copy()
+    if gap_known is not None and model == "backlash":
+        cols[0] = ym - gap_known * np.sign(tq[m])
+    elif gap_known is not None and model == "freeplay-overrun":
+        cols[0] = ym - gap_known
+    a = np.column_stack(cols)
+    x = trimmed_lstsq(a, rhs)
+    k = float(x[0])
+    c = float(x[1])
+    j = 2
+    d = drift
+    if vary_drift:
+        d = float(x[j]) / k
+        j += 1
+    off = offsets.astype(float).copy()
+    if vary_offset:
+        off = x[j:j + nseg] / k
+        j += nseg
+    gap = 0.0 if gap_known is None else gap_known
+    if gap_col is not None:
+        gap = float(-x[gap_col] / k)
+    out: dict[str, float | np.ndarray] = {"k": k, "c": c, "offsets": np.asarray(off),
+                                          "drift": d, "gap": max(gap, 0.0)}
+    if model == "hardening":
+        yy = y0 + off[seg] + d * t
+        a2 = np.column_stack([yy, 0.5 * yy * np.abs(yy), yd])
+        x2 = trimmed_lstsq(a2, tq)
+        out.update(k=float(x2[0]), k1=float(x2[1]), c=float(x2[2]))
+    return out
+
+
+def _hard_fit(model: str, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt: float,
+              gap: float) -> tuple[float, float, float]:
+    """Linear (k, c) for a fixed contact geometry and the resulting SSE (normal equations;
+    ``tt`` is Σ T²)."""
+    if model == "backlash":
+        delta = np.maximum(u - gap, 0.0) + np.minimum(u + gap, 0.0)
+    else:
+        delta = np.maximum(u - gap, 0.0)
+    ydm = np.where(delta != 0.0, yd, 0.0)
+    a11 = float(delta @ delta)
+    a12 = float(delta @ ydm)
+    a22 = float(ydm @ ydm)
+    b1 = float(delta @ tq)
+    b2 = float(ydm @ tq)
+    det = a11 * a22 - a12 * a12
+    if a11 <= 0.0 or a22 <= 0.0 or det <= 1e-12 * a11 * a22:
+        return 0.0, 0.0, tt
+    k = (a22 * b1 - a12 * b2) / det
+    c = (a11 * b2 - a12 * b1) / det
+    return k, c, tt - (k * b1 + c * b2)
+
+
+def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
+                    vary_gap: bool, offset0: float, vary_offset: bool, offsets: np.ndarray,
+                    drift: float, scale: float) -> dict[str, float]:
+    """Coarse-then-fine grid over (γ0, offset of segment 0) with k, c solved linearly.
+
+    Parameters
+    ----------
+    model : {"backlash", "overrun", "freeplay-overrun"}
+    rec : TwistRecord
+    idx : ndarray of int
+        Subsample indices.
+    gap0, offset0 : float
+        Grid centres, rad.
+    vary_gap, vary_offset : bool
+        Which of the two is gridded.
+    offsets : ndarray
+        Offsets of all segments (segment 0 replaced by the grid value), rad.
+    drift : float
+        Drift, rad/s.
+    scale : float
+        Twist scale for the offset grid when γ0 is small, rad.
+
+    Returns
+    -------
+    dict
+        ``gap``, ``offset``, ``k``, ``c``, ``sse`` of the best grid point.
+    """
+    tq = rec.torque[idx]
+    yd = rec.twist_rate[idx] + drift
+    seg = rec.segment[idx]
+    tt = float(tq @ tq)
+    base = rec.twist[idx] + drift * rec.time[idx] + offsets[seg]
+    is0 = seg == 0
+    width = max(gap0, scale)
+    best = {"gap": gap0, "offset": offset0, "k": 0.0, "c": 0.0, "sse": np.inf}
+
+    def run(gaps: np.ndarray, offs: np.ndarray) -> None:
+        for g in gaps:
+            for o in offs:
+                u = base + np.where(is0, o - offsets[0], 0.0)
+                k, c, sse = _hard_fit(model, u, yd, tq, tt, float(g))
+                if k > 0 and sse < best["sse"]:
+                    best.update(gap=float(g), offset=float(o), k=k, c=c, sse=sse)
+
+    g_lo = max(gap0, 1e-4 * scale)
+    gaps = np.geomspace(g_lo / 3.0, 3.0 * g_lo, 17) if vary_gap else np.array([gap0])
+    if model == "freeplay-overrun" or model == "backlash":
+        gaps = np.concatenate(([0.0], gaps)) if vary_gap else gaps
+    offs = offset0 + np.linspace(-1.5, 1.5, 13) * width if vary_offset else np.array([offset0])
+    run(gaps, offs)
+    # finer grid around the best point
+    if vary_gap:
+        g = best["gap"]
+        step = g * (3.0 ** (2.0 / 16.0) - 1.0) if g > 0 else g_lo / 3.0
+        gaps = np.clip(g + np.linspace(-1.0, 1.0, 9) * step, 0.0, None)
+    if vary_offset:
+        o = best["offset"]
+        offs = o + np.linspace(-1.0, 1.0, 9) * (3.0 * width / 12.0)
+    if vary_gap or vary_offset:
+        run(gaps, offs)
+    return best

@@ -1,0 +1,142 @@
+"""Torque laws T(y, ẏ; θ) of the candidate models, hard and smoothed, vectorised (numba).
+
+The hard laws are the project's physical forms (MODEL.md section 3), identical to
+``sim.kernel.law`` for a shaft without memory states; the spring is
+``spring(δ) = k·δ + ½·k1·δ·|δ|`` (``k1 = 0`` except for the hardening model) and the damper
+``τd = c·ẏ``:
+
+``linear``, ``hardening``
+    ``T = spring(y) + τd``.
+``backlash`` (half-width γ0, ``gap``)
+    Spring deformation ``δ = y − γ0·sign(y)`` outside the dead band, 0 inside, and the
+    Modelica ElastoBacklash contact rule: for ``y > γ0``, ``T = 0`` if ``τc + τd ≤ 0`` else
+    ``τc + min(τc, τd)`` (mirrored below −γ0), i.e. ``T = relu(τc + min(τc, τd))``.
+``overrun`` / ``freeplay-overrun``
+    One-sided contact engaging at ``y = 0`` / ``y = γ0`` without a torque jump, with the same
+    rule on the positive flank only (the clutch never transmits negative torque). The
+    overrun clutch is the paper's ratchet with infinite pitch (no re-engagement memory).
+``slip``
+    Spring in series with a friction clutch of slip torque T_s:
+    ``T = clip(spring(y) + τd, −T_s, T_s)``, with ``y`` the twist *relative to the current
+    stuck segment* (the accumulated slip removed; see :mod:`ident.characteristic`).
+
+The **smoothed** laws (``eps > 0``, a width in rad) replace ``relu(x)`` by
+``(x + √(x² + w²))/2`` and ``min(a, b)`` by ``(a + b − √((a − b)² + w²))/2``, with ``w = eps``
+on twists and ``w = k·eps`` on torques. Each is within ``w/2`` of the hard function, so the
+smoothed law tends to the hard one uniformly as ``eps → 0``; it is smooth in the thresholds,
+so finite-difference Jacobians do not stall on the dead band (annealing ``eps`` to 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: model name → law code of the compiled kernel
+LAW_CODES: dict[str, int] = {
+    "linear": 0,
+    "backlash": 1,
+    "overrun": 2,
+    "freeplay-overrun": 3,
+    "slip": 4,
+    "hardening": 5,
+}
+
+
+@njit(cache=True, inline="always")
+def _relu(x: float, w: float) -> float:
+    if w <= 0.0:
+        return x if x > 0.0 else 0.0
+    return 0.5 * (x + math.sqrt(x * x + w * w))
+
+
+@njit(cache=True, inline="always")
+def _min(a: float, b: float, w: float) -> float:
+    if w <= 0.0:
+        return a if a < b else b
+    d = a - b
+    return 0.5 * (a + b - math.sqrt(d * d + w * w))
+
+
+@njit(cache=True, inline="always")
+def _spring(d: float, k: float, k1: float) -> float:
+    return k * d + 0.5 * k1 * d * abs(d)
+
+
+@njit(cache=True)
+def _torque_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: float,
+                   eps: float, y: np.ndarray, yd: np.ndarray, out: np.ndarray) -> None:
+    w = eps
+    wt = abs(k) * eps
+    for i in range(y.size):
+        u = y[i]
+        td = c * yd[i]
+        if code == 0 or code == 5:
+            t = _spring(u, k, k1) + td
+        elif code == 1:
+            dp = _relu(u - gap, w)
+            dn = _relu(-u - gap, w)
+            tp = _spring(dp, k, k1)
+            tn = _spring(dn, k, k1)
+            t = _relu(tp + _min(tp, td, wt), wt) - _relu(tn + _min(tn, -td, wt), wt)
+        elif code == 2 or code == 3:
+            g = gap if code == 3 else 0.0
+            tp = _spring(_relu(u - g, w), k, k1)
+            t = _relu(tp + _min(tp, td, wt), wt)
+        else:
+            t = _spring(u, k, k1) + td
+            t = -_min(-_min(t, ts, wt), ts, wt)
+        out[i] = t
+
+
+def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
+               backlash: float = 0.0, freeplay: float = 0.0, k1: float = 0.0,
+               slip_torque: float = math.inf, eps: float = 0.0,
+               out: np.ndarray | None = None) -> np.ndarray:
+    """Shaft torque of a candidate model for arrays of twist and twist rate.
+
+    Parameters
+    ----------
+    model : str
+        A key of :data:`LAW_CODES` (the models of :data:`ident.params.MODELS`).
+    y : ndarray
+        Twist, rad (for ``slip``: relative to the current stuck segment).
+    yd : ndarray
+        Twist rate, rad/s.
+    k : float
+        Stiffness, N·m/rad.
+    c : float
+        Damping, N·m·s/rad.
+    backlash : float
+        Half-width γ0 of the dead band, rad (``backlash`` model).
+    freeplay : float
+        Free play before engagement, rad (``freeplay-overrun`` model).
+    k1 : float
+        Hardening coefficient, N·m/rad² (tangent stiffness k + k1·|y|).
+    slip_torque : float
+        Slip torque T_s, N·m (``slip`` model).
+    eps : float
+        Smoothing width, rad; 0 gives the hard law.
+    out : ndarray, optional
+        Output buffer (same length as ``y``).
+
+    Returns
+    -------
+    ndarray
+        Torque, N·m.
+    """
+    if model not in LAW_CODES:
+        raise ValueError(f"unknown model {model!r}; expected one of {', '.join(LAW_CODES)}")
+    y = np.ascontiguousarray(y, dtype=float)
+    yd = np.ascontiguousarray(yd, dtype=float)
+    if y.shape != yd.shape:
+        raise ValueError(f"y and yd differ in shape: {y.shape} and {yd.shape}")
+    if out is None:
+        out = np.empty_like(y)
+    code = LAW_CODES[model]
+    gap = backlash if code == 1 else freeplay
+    _torque_kernel(code, float(k), float(c), float(gap), float(k1), float(slip_torque),
+                   float(eps), y.ravel(), yd.ravel(), out.ravel())
+    return out
