@@ -157,6 +157,20 @@ class _Problem:
         return (self.tq - self.predict(p)) / self.sigma
 
 
+def _data_value(pname: str, start: dict[str, Any], q: lmfit.Parameter) -> float:
+    """The data-based start value of a parameter (the current value if there is none)."""
+    key = {"twist_drift": "drift", "backlash": "gap", "freeplay": "gap"}.get(pname, pname)
+    if pname.startswith("twist_offset"):
+        offs = np.asarray(start.get("offsets", []))
+        i = 0 if pname == "twist_offset" else int(pname.rsplit("_", 1)[1])
+        val = float(offs[i]) if i < offs.size else q.value
+    else:
+        val = float(start.get(key, q.value))
+    if not np.isfinite(val):
+        return float(q.value)
+    return float(np.clip(val, q.min, q.max))
+
+
 def _check_signals(rec: TwistRecord, sigma: float, name: str) -> None:
     span_t = float(np.ptp(rec.torque))
     span_y = float(np.ptp(rec.twist))
@@ -318,6 +332,17 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         set_start("k1", float(start.get("k1", 0.0)))
     if model == "slip" and "slip_torque" not in unident:
         set_start("slip_torque", float(start["slip_torque"]))
+    if given & {n for n in p if p[n].vary}:
+        # multi-start: the caller's start values against the data's, on the hard law
+        probe = _Problem(model, rec, sigma, _subsample(rec.torque.size, ANNEAL_SAMPLES), slip)
+        data_p = p.copy()
+        for pname in given:
+            if p[pname].vary:
+                data_p[pname].value = _data_value(pname, start, p[pname])
+        cu, cd = (float(np.sum(probe.residual(q) ** 2)) for q in (p, data_p))
+        extra["start_cost"] = {"given": cu, "data": cd}
+        if np.isfinite(cd) and (cd < cu or not np.isfinite(cu)):
+            p = data_p
     times["start"] = _time.perf_counter() - t0
 
     # ---- global stage on the thresholds -----------------------------------------------------
