@@ -1,0 +1,424 @@
+"""The numbers behind the report's figures, computed from the signal table and a fit.
+
+Reusable building blocks (the batch summary and other reports call them too):
+
+* :func:`trim_edges` – drop leading/trailing rows where a channel has not started yet.
+* :func:`model_trace` – the fitted model replayed on the record: twist (with the fitted
+  offset and drift), predicted torque, and the masks of the overrun (out-of-contact) and
+  slipping periods.
+* :func:`spectra` – the data frequency response (H1 ``load_torque → torque``, or the
+  output-only twist-rate spectrum) and the fitted linear model's response on the same lines.
+* :func:`fleet_diagram` – the tractor-fleet band and the interference diagram at the
+  recording's speed.
+* :func:`fatigue_summary` – rainflow counts, DEL and (with an S-N curve) Miner damage.
+
+Units are SI throughout (N·m, rad, rad/s, Hz, s).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ident import fatigue as F
+from ident.fit import fitted_driveline
+from ident.params import IdentificationError
+from ident.result import FitResult
+from sim.config import DrivelineConfig
+from sim.driveline import Driveline
+from sim.errors import PtoidError
+from sim.fleet import CampbellResult, FleetBand, Order, campbell, fleet_band, hooke_order
+
+#: relative half-width of the default engine-inertia range of the fleet band (±50 %)
+DEFAULT_ENGINE_SPREAD = 0.5
+#: default Wöhler exponents of the DEL
+DEFAULT_M = (3.0, 5.0, 8.0)
+
+_SIGNAL_CHANNELS = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
+                    "drive_torque")
+
+
+def channels(table: pd.DataFrame) -> list[str]:
+    """The signal channels of a table (no ``time``, no ``valid_*`` flags)."""
+    return [c for c in table.columns if c != "time" and not str(c).startswith("valid_")]
+
+
+def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int, int]:
+    """Drop leading and trailing rows where any known signal channel is NaN.
+
+    Channels start and stop at slightly different times on a bus, so the first and last
+    grid points are often NaN in one of them; interior NaN runs are kept (the estimators
+    report them). Returns the trimmed table and the numbers of rows dropped at each end.
+    """
+    cols = [c for c in _SIGNAL_CHANNELS if c in table.columns]
+    if not cols or len(table) == 0:
+        return table, 0, 0
+    ok = np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return table, 0, 0
+    a, b = int(idx[0]), int(idx[-1]) + 1
+    if a == 0 and b == len(table):
+        return table, 0, 0
+    out = table.iloc[a:b].reset_index(drop=True)
+    out.attrs.update(table.attrs)
+    return out, a, len(table) - b
+
+
+# -- the fitted model on the record ---------------------------------------------------------
+@dataclass
+class ModelTrace:
+    """The fitted model replayed on the record (samples of the finite segments).
+
+    Attributes
+    ----------
+    time, torque : ndarray
+        Sample times (s) and measured torque (N·m).
+    twist : ndarray
+        Twist with the fitted offset(s) and drift, rad (NaN without a fit).
+    predicted : ndarray
+        Model torque T(y, ẏ), N·m (NaN without a fit).
+    disengaged, slipping : ndarray of bool
+        Out of contact (overrun clutch overrunning, backlash dead band: model torque exactly
+        0 with the hard law), and slipping (slip model: measured |T| within 4 noise SDs of
+        the fitted slip torque while the twist moves).
+    curve_twist, curve_torque : ndarray
+        The fitted static characteristic T(y, ẏ = 0) over the twist range of the record.
+    """
+
+    time: np.ndarray
+    torque: np.ndarray
+    twist: np.ndarray
+    predicted: np.ndarray
+    disengaged: np.ndarray
+    slipping: np.ndarray
+    curve_twist: np.ndarray = field(default_factory=lambda: np.empty(0))
+    curve_torque: np.ndarray = field(default_factory=lambda: np.empty(0))
+    source: str = "speeds"
+
+
+def _value(fit: FitResult, name: str, default: float) -> float:
+    p = fit.parameters.get(name)
+    if p is None or not math.isfinite(p.value):
+        return default
+    return float(p.value)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    m = np.concatenate(([0], np.asarray(mask, dtype=np.int8), [0]))
+    d = np.diff(m)
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(),
+                    strict=True))
+
+
+def spans(time: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """Start and end times (s) of the runs of True in ``mask``."""
+    t = np.asarray(time, dtype=float)
+    return [(float(t[a]), float(t[b - 1])) for a, b in _runs(mask)]
+
+
+def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
+    """Twist, model torque and state masks of the fitted model on the record.
+
+    The twist is reconstructed as the estimators do (:func:`ident.twist.reconstruct_twist`,
+    NaN runs split into segments) and shifted by the fitted ``twist_offset[_i]`` and
+    ``twist_drift``. Without a fit (or for a failed one) the masks are all False and the
+    model columns NaN.
+    """
+    from ident.laws import torque_law
+    from ident.twist import reconstruct_twist
+
+    rec = reconstruct_twist(table, nan_policy="omit", name="report")
+    n = rec.time.size
+    nan = np.full(n, np.nan)
+    none = np.zeros(n, dtype=bool)
+    if fit is None or "k" not in fit.parameters:
+        return ModelTrace(rec.time, rec.torque, rec.twist, nan, none, none, source=rec.source)
+    model = fit.model
+    k = _value(fit, "k", float("nan"))
+    c = _value(fit, "c", 0.0)
+    drift = _value(fit, "twist_drift", 0.0)
+    offs = np.array([_value(fit, "twist_offset" if i == 0 else f"twist_offset_{i}", 0.0)
+                     for i in range(rec.n_segments)])
+    y = rec.twist + offs[rec.segment] + drift * rec.time
+    yd = rec.twist_rate + drift
+    kw = {"k": k, "c": c, "backlash": _value(fit, "backlash", 0.0),
+          "freeplay": _value(fit, "freeplay", 0.0), "k1": _value(fit, "k1", 0.0),
+          "slip_torque": _value(fit, "slip_torque", math.inf)}
+    if not math.isfinite(k):
+        return ModelTrace(rec.time, rec.torque, y, nan, none, none, source=rec.source)
+    law = "linear" if model == "slip" else model  # the slip twist is per stuck segment
+    pred = torque_law(law, y, yd, **kw)
+    if model == "slip":
+        pred = np.clip(pred, -kw["slip_torque"], kw["slip_torque"])
+    span = float(np.ptp(rec.torque)) if n else 1.0
+    dis = (np.abs(pred) <= 1e-9 * max(span, 1.0)) if model in (
+        "overrun", "freeplay-overrun", "backlash") else none
+    slip = none
+    if model == "slip" and math.isfinite(kw["slip_torque"]):
+        from ident.char_start import noise_scale
+
+        sigma = float(noise_scale(rec.torque))
+        slip = np.abs(rec.torque) >= kw["slip_torque"] - 4.0 * max(sigma, 1e-9)
+    lo, hi = (float(np.nanmin(y)), float(np.nanmax(y))) if n else (-1.0, 1.0)
+    pad = 0.05 * (hi - lo if hi > lo else 1.0)
+    cy = np.linspace(lo - pad, hi + pad, 400)
+    ct = torque_law(law, cy, np.zeros_like(cy), **kw)
+    if model == "slip":
+        ct = np.clip(ct, -kw["slip_torque"], kw["slip_torque"])
+    return ModelTrace(rec.time, rec.torque, y, pred, dis, slip, cy, ct, rec.source)
+
+
+# -- frequency responses ----------------------------------------------------------------------
+def inertias(fit: FitResult, driveline: Driveline | None) -> tuple[float, float] | None:
+    """The referred inertias I1, I2 (kg·m²) of the fitted model, or None when unknown."""
+    i1 = fit.parameters.get("I1")
+    i2 = fit.parameters.get("I2")
+    v1 = i1.value if i1 is not None and math.isfinite(i1.value) else None
+    v2 = i2.value if i2 is not None and math.isfinite(i2.value) else None
+    if driveline is not None:
+        iv = driveline.inertia_vector
+        j = driveline.measured_shaft
+        v1 = float(iv[j]) if v1 is None or not (i1 is not None and i1.vary) else v1
+        v2 = float(iv[j + 1]) if v2 is None else v2
+    if v1 is None or v2 is None:
+        return None
+    return float(v1), float(v2)
+
+
+def model_driveline(fit: FitResult, driveline: Driveline | None) -> Driveline | None:
+    """The fitted two-inertia driveline (linear in contact), or None without inertias."""
+    ii = inertias(fit, driveline)
+    if ii is None or "k" not in fit.parameters or not math.isfinite(fit.value("k")):
+        return None
+    values = {k: v.value for k, v in fit.parameters.items() if math.isfinite(v.value)}
+    try:
+        return fitted_driveline(values, "linear", ii[0], ii[1])
+    except (PtoidError, ValueError, KeyError):
+        return None
+
+
+@dataclass
+class Spectra:
+    """Data and model frequency responses on the data's spectral lines (Hz).
+
+    ``kind`` is ``"H1"`` (``data`` = complex ``torque/load_torque``, ``model`` the linear
+    model's torque per N·m of load) or ``"output-only"`` (``data`` the twist-rate PSD,
+    ``model`` the model's twist-rate response squared under a white load, scaled to the data
+    at the model's peak). ``model`` is None without a model; ``error`` says why the data
+    estimate failed; ``fallback`` why H1 was replaced by the output-only spectrum (a load
+    at a single frequency excites too few coherent lines for H1).
+    """
+
+    kind: str
+    frequency: np.ndarray
+    data: np.ndarray
+    model: np.ndarray | None
+    coherence: np.ndarray | None
+    data_fn: float
+    model_fn: float | None
+    error: str | None = None
+    fallback: str | None = None
+    data_zeta: float = float("nan")
+
+
+def _raw_spectrum(table: pd.DataFrame) -> Any:
+    """The twist-rate (else torque) Welch PSD without a modal estimate (NaN f_n)."""
+    from scipy import signal
+
+    from ident.spectral import SpectralEstimate, _finite_block, _nperseg
+
+    cols = ["speed_in", "speed_out"] if {"speed_in", "speed_out"} <= set(table.columns) \
+        else ["torque"]
+    try:
+        block = _finite_block(table, cols)
+    except IdentificationError:
+        return None
+    y = block[0] - block[1] if len(block) == 2 else block[0]
+    if y.size < 16:
+        return None
+    fs = float(table.attrs.get("rate_hz") or 1.0 / np.median(np.diff(table["time"])))
+    f, p = signal.welch(signal.detrend(y), fs=fs, nperseg=_nperseg(y.size, fs, None))
+    return SpectralEstimate("output-only", float("nan"), float("nan"), f, p, None,
+                            float(f[1] - f[0]))
+
+
+def spectra(table: pd.DataFrame, model: Driveline | None) -> Spectra:
+    """The data estimate (as :func:`ident.fit.fit` chose it) and the model response."""
+    from ident.spectral import h1_modal, output_only
+    from sim.frequency import linear_response
+
+    h1_error = None
+    try:
+        est = h1_modal(table) if "load_torque" in table.columns else output_only(table)
+    except (IdentificationError, ValueError) as exc:
+        if "load_torque" not in table.columns:
+            return Spectra("none", np.empty(0), np.empty(0), None, None, float("nan"), None,
+                           str(exc))
+        h1_error = f"H1: {exc}"
+        try:  # a load at one frequency excites too few lines for H1: the output spectrum
+            est = output_only(table)
+        except (IdentificationError, ValueError) as exc2:
+            h1_error = f"{h1_error}; output-only: {exc2}"
+            est = _raw_spectrum(table)
+            if est is None:
+                return Spectra("none", np.empty(0), np.empty(0), None, None, float("nan"),
+                               None, h1_error)
+    f = np.asarray(est.frequency, dtype=float)
+    resp: np.ndarray | None = None
+    mfn: float | None = None
+    if model is not None and f.size > 1:
+        from sim.modal import modal_analysis
+
+        mfn = float(modal_analysis(model).natural_frequencies[0])
+        lr = linear_response(model, np.maximum(f, 1e-6))
+        if est.method == "H1":
+            resp = np.abs(lr.torque)
+        else:
+            tw = np.abs(2j * np.pi * f * lr.twist) ** 2
+            data = np.abs(np.asarray(est.response))
+            j = int(np.argmax(data[1:])) + 1  # scaled to the data's largest line
+            resp = tw * (data[j] / tw[j]) if tw[j] > 0 else tw
+    return Spectra(est.method, f, np.asarray(est.response), resp,
+                   None if est.coherence is None else np.asarray(est.coherence),
+                   float(est.natural_frequency), mfn, fallback=h1_error,
+                   data_zeta=float(est.damping_ratio))
+
+
+# -- fleet band and interference diagram ------------------------------------------------------
+def operating_speed(table: pd.DataFrame) -> tuple[float, float] | None:
+    """The recording's p.t.o. speed range, rad/s: 1st-99th percentile of the mean of
+    ``speed_in`` and ``speed_out`` (±5 % when the speed is constant); None without speeds."""
+    cols = [c for c in ("speed_out", "speed_in") if c in table.columns]
+    if not cols:
+        return None
+    v = np.nanmean(table[cols].to_numpy(dtype=float), axis=1)
+    v = v[np.isfinite(v)]
+    if v.size == 0 or float(np.median(v)) <= 0:
+        return None
+    lo, hi = (float(x) for x in np.percentile(v, [1, 99]))
+    mid = 0.5 * (lo + hi)
+    if hi - lo < 0.1 * mid:
+        lo, hi = 0.95 * mid, 1.05 * mid
+    return (max(lo, 1e-3), hi)
+
+
+@dataclass
+class FleetDiagram:
+    """Fleet band, interference diagram and where the band came from."""
+
+    campbell: CampbellResult
+    source: str
+    note: str
+
+
+def fleet_diagram(fit: FitResult | None, config: DrivelineConfig | None,
+                  driveline: Driveline | None, table: pd.DataFrame,
+                  margin: float = 0.1) -> FleetDiagram | str:
+    """The fleet band and interference diagram, or a string saying why there is none.
+
+    With a driveline file that has a ``[fleet]`` table, the band is that file's (exactly as
+    ``ptoid fleet CONFIG``). Otherwise the band is built around the *fitted* two-inertia
+    model: the drive-side (tractor) inertia I1 varied by ±50 % (:data:`DEFAULT_ENGINE_SPREAD`),
+    stiffness and machine inertia as fitted. Orders: a Hooke's joint (2 per p.t.o.
+    revolution) and, when the driveline file gives the engine ratio, a four-cylinder
+    four-stroke engine's firing (2 per engine revolution). The operating speeds are the
+    recording's (:func:`operating_speed`).
+    """
+    op = operating_speed(table)
+    if op is None:
+        return "no speed channels: the recording's operating speed is unknown"
+    orders: list[Order] = [hooke_order()]
+    band: FleetBand
+    if config is not None and config.fleet:
+        from pipelines.cli.fleet import parse_orders
+
+        d = config.driveline
+        fl = config.fleet
+        engine = fl.get("engine", d.inertias[d.drive].name)
+        band = fleet_band(d, engine_inertia=fl.get("engine_inertia"),
+                          engine_ratio=fl.get("engine_ratio"), stiffness=fl.get("k"),
+                          engine=engine, shaft=fl.get("shaft"))
+        orders = parse_orders("hooke,firing:4", d, engine)
+        src = f"[fleet] table of {config.source}"
+        note = "band from the driveline file's [fleet] table"
+    else:
+        if fit is None:
+            return "no fit: no model to build a fleet band around"
+        md = model_driveline(fit, driveline)
+        if md is None:
+            return f"no inertias for the fitted model ({fit.inertia_source or 'unknown'})"
+        i1 = float(md.inertias[0].inertia)
+        s = DEFAULT_ENGINE_SPREAD
+        band = fleet_band(md, engine_inertia=(i1 * (1 - s), i1 * (1 + s)), engine=0, shaft=0)
+        if driveline is not None:
+            from sim.fleet import firing_order
+
+            ratio = float(driveline.inertias[driveline.drive].ratio)
+            if ratio > 0 and ratio != 1.0:
+                orders.append(firing_order(4, ratio))
+        src = "fitted model, drive-side inertia ±50 %"
+        note = (f"no [fleet] table: band around the fitted model with the drive-side "
+                f"inertia I1 = {i1:.3g} kg·m² varied by ±{100 * s:.0f} %")
+    res = campbell(band, orders, op, margin=margin)
+    return FleetDiagram(res, src, note)
+
+
+# -- fatigue ----------------------------------------------------------------------------------
+@dataclass
+class FatigueSummary:
+    """Rainflow cycles of the torque and their summary (``to_dict`` for the JSON)."""
+
+    cycles: F.Cycles
+    summary: dict[str, Any]
+    warnings: list[str]
+
+
+def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
+                    m: tuple[float, ...] = DEFAULT_M, sn: str | None = None,
+                    bins: int = 32) -> FatigueSummary:
+    """Rainflow-count ``channel`` (ASTM, half residue, NaN runs split) with the DEL at
+    ``n_eq`` = duration in s (1 Hz DEL, as ``ptoid fatigue``) and, given an S-N curve TOML
+    (``ptoid fatigue --sn`` format), Miner damage."""
+    from pipelines.cli.fatigue import FatigueInputError, _load_curve
+
+    torque = table[channel].to_numpy(dtype=float)
+    time = table["time"].to_numpy(dtype=float)
+    notes: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", F.FatigueWarning)
+        cycles = F.rainflow(torque, time, method="astm", residue="half", nan_policy="split")
+    notes += [f"fatigue: {w.message}" for w in caught if issubclass(w.category,
+                                                                    F.FatigueWarning)]
+    duration = float(time[-1] - time[0]) if time.size > 1 else 0.0
+    neq = duration if duration > 0 else float(max(torque.size, 1))
+    dels = np.atleast_1d(F.damage_equivalent_load(cycles, list(m), neq)) if len(cycles) \
+        else np.zeros(len(m))
+    out: dict[str, Any] = {
+        "channel": channel, "unit": "N*m", "method": "astm", "residue_policy": "half",
+        "nan_policy": "split", "n_samples": int(torque.size), "duration_s": duration,
+        "n_cycle_records": len(cycles), "total_count": float(cycles.total_count),
+        "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
+        "del": {"n_eq": neq, "ranges": True,
+                "values_Nm": {f"m={mm:g}": float(v) for mm, v in zip(m, dels, strict=True)}},
+        "residue": cycles.residue.to_dict() if cycles.residue is not None else None,
+        "range_histogram": F.range_histogram(cycles, nbins=bins).to_dict() if len(cycles)
+        else None,
+        "damage": None,
+    }
+    if sn is not None:
+        curve, dmg = _load_curve(sn)
+        try:
+            d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
+                               mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),
+                               symmetric=bool(dmg.get("symmetric", False)))
+        except ValueError as exc:
+            raise FatigueInputError(f"{sn}: {exc}") from None
+        out["damage"] = d.to_dict()
+        out["sn_curve"] = str(sn)
+    return FatigueSummary(cycles, out, notes)

@@ -1,0 +1,542 @@
+"""``make_report``: ingest → fit → fatigue of one recording, written as a report folder.
+
+Files in ``out_dir`` (each written atomically: temporary name, then rename):
+
+``signals.parquet``
+    The canonical signal table as ingested (``time`` s, channels in SI, ``valid_*`` flags);
+    ``ptoid fit signals.parquet`` re-fits it without the channel map.
+``cycles.csv``
+    One row per rainflow cycle of the shaft torque (``from``, ``to``, ``range``, ``mean``,
+    ``amplitude`` N·m, ``count``, indices, times, ...).
+``report.html``
+    The readable report: key numbers and every figure embedded; opens from disk.
+``result.json``
+    Fit, fatigue, fleet and ingest results. Written last: its presence means the report is
+    complete.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ident.params import IdentificationError
+from ident.result import FitResult
+from pipelines.ingest import IngestReport, ingest
+from pipelines.report import analysis as A
+from pipelines.report import figures as G
+from pipelines.report import html as H
+from pipelines.report import io as W
+from sim.config import DrivelineConfig
+from sim.driveline import Driveline
+from sim.errors import PtoidError
+
+RPM = 60.0 / (2.0 * math.pi)
+FILES = ("report.html", "result.json", "cycles.csv", "signals.parquet")
+DrivelineSpec = str | os.PathLike[str] | DrivelineConfig | Driveline | None
+
+
+class ReportError(PtoidError):
+    """The report cannot be made (unreadable recording, unusable output folder)."""
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON types; NaN and infinities become None."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.floating | np.integer):
+        return jsonable(x.item())
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+@dataclass
+class ReportResult:
+    """What :func:`make_report` produced.
+
+    Attributes
+    ----------
+    recording : str
+        The recording's path.
+    out_dir : Path
+        The report folder.
+    files : dict of str → Path
+        ``report.html``, ``result.json``, ``cycles.csv``, ``signals.parquet``.
+    ingest : IngestReport
+        What the ingest step did.
+    fit : FitResult or None
+        The identification (None when it failed; see ``fit_error``).
+    fit_error : str or None
+        Why there is no fit.
+    fatigue : dict
+        The fatigue summary (as in ``result.json``).
+    fleet : dict or None
+        The fleet band and interference diagram (as in ``result.json``).
+    notes : list of str
+        Ingest warnings and everything the report had to leave out or assume.
+    model_requested : str
+        The ``model`` argument.
+    figures : list of str
+        Ids of the embedded figures.
+    """
+
+    recording: str
+    out_dir: Path
+    files: dict[str, Path]
+    ingest: IngestReport
+    fit: FitResult | None
+    fit_error: str | None
+    fatigue: dict[str, Any]
+    fleet: dict[str, Any] | None
+    notes: list[str] = field(default_factory=list)
+    model_requested: str = "auto"
+    figures: list[str] = field(default_factory=list)
+    data_estimate: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """The fit converged and passed its identifiability checks."""
+        return self.fit is not None and self.fit.success
+
+    def summary_row(self) -> dict[str, Any]:
+        """One flat row for a batch summary (scalars only; missing values are None).
+
+        Columns: ``file``, ``report``, ``model_requested``, ``model``, ``estimator``,
+        ``success``, ``fit_error``, ``message``, ``fit_percent`` (first fitted channel),
+        ``param_<name>``, ``param_<name>_stderr``, ``param_<name>_ci_low``,
+        ``param_<name>_ci_high`` for every fitted parameter (SI units), ``fn_model_hz``,
+        ``zeta_model``, ``fn_effective_hz``, ``fn_data_hz``, ``zeta_data``,
+        ``data_method``, ``disengaged_share``, ``disengaged_events``, ``slipping_share``,
+        ``slipping_events``, ``duration_s``, ``samples``, ``rate_hz``, ``cycles_total``,
+        ``cycle_records``, ``max_range_Nm``, ``del_m<m>_Nm`` per Wöhler exponent,
+        ``damage`` (None without an S-N curve), ``fleet_low_hz``, ``fleet_high_hz``,
+        ``fleet_flagged``, ``n_warnings``.
+        """
+        f = self.fit
+        row: dict[str, Any] = {
+            "file": self.recording, "report": str(self.files.get("report.html", "")),
+            "model_requested": self.model_requested,
+            "model": f.model if f else None, "estimator": f.estimator if f else None,
+            "success": bool(f.success) if f else False, "fit_error": self.fit_error,
+            "message": f.message if f else None,
+            "fit_percent": (next(iter(f.fit_percent.values()), None) if f else None),
+        }
+        if f is not None:
+            for name, p in f.parameters.items():
+                row[f"param_{name}"] = p.value
+                row[f"param_{name}_stderr"] = p.stderr
+                row[f"param_{name}_ci_low"] = p.ci95[0] if p.ci95 else None
+                row[f"param_{name}_ci_high"] = p.ci95[1] if p.ci95 else None
+        nf = f.natural_frequencies if f else []
+        zr = f.damping_ratios if f else []
+        d = self.data_estimate
+        row.update({
+            "fn_model_hz": nf[0] if nf else None, "zeta_model": zr[0] if zr else None,
+            "fn_effective_hz": f.effective_resonance if f else None,
+            "fn_data_hz": d.get("natural_frequency_hz"), "zeta_data": d.get("damping_ratio"),
+            "data_method": d.get("method"),
+            "disengaged_share": f.disengaged.share if f and f.disengaged else None,
+            "disengaged_events": f.disengaged.events if f and f.disengaged else None,
+            "slipping_share": f.slipping.share if f and f.slipping else None,
+            "slipping_events": f.slipping.events if f and f.slipping else None,
+            "duration_s": self.fatigue.get("duration_s"), "samples": self.ingest.samples,
+            "rate_hz": self.ingest.rate_hz,
+            "cycles_total": self.fatigue.get("total_count"),
+            "cycle_records": self.fatigue.get("n_cycle_records"),
+            "max_range_Nm": self.fatigue.get("max_range_Nm"),
+        })
+        for key, v in self.fatigue.get("del", {}).get("values_Nm", {}).items():
+            row[f"del_{key.replace('=', '')}_Nm"] = v
+        dmg = self.fatigue.get("damage")
+        row["damage"] = dmg.get("total") if dmg else None
+        band = (self.fleet or {}).get("band", {}).get("modes", [])
+        row["fleet_low_hz"] = band[0]["low_hz"] if band else None
+        row["fleet_high_hz"] = band[0]["high_hz"] if band else None
+        row["fleet_flagged"] = len(self.fleet["flagged"]) if self.fleet else None
+        row["n_warnings"] = len(self.notes)
+        return {k: jsonable(v) for k, v in row.items()}
+
+    def key_numbers(self) -> str:
+        """A few readable lines: model, parameters, natural frequencies, cycles, DEL."""
+        f = self.fit
+        lines = [f"{Path(self.recording).name}: "
+                 + (f"model {f.model} ({f.estimator}), "
+                    f"{'converged' if f.success else 'NOT converged'}" if f
+                    else f"no fit ({self.fit_error})")]
+        if f is not None:
+            ps = []
+            for p in f.parameters.values():
+                if p.name.startswith("twist_"):
+                    continue
+                ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
+                ps.append(f"{p.name} = {p.value:.4g}{ci} {p.unit}".rstrip())
+            lines.append("  " + "; ".join(ps))
+            fn = f"{f.natural_frequencies[0]:.3g} Hz" if f.natural_frequencies else "—"
+            dfn = self.data_estimate.get("natural_frequency_hz")
+            lines.append(f"  natural frequency: model {fn}, data "
+                         + (f"{dfn:.3g} Hz" if isinstance(dfn, float) else "—"))
+        fz = self.fatigue
+        dels = ", ".join(f"{k}: {v:.4g} N·m" for k, v in fz["del"]["values_Nm"].items())
+        lines.append(f"  {fz['total_count']:g} cycles, max range {fz['max_range_Nm']:.4g} N·m, "
+                     f"DEL {dels}" + (f", damage {fz['damage']['total']:.3g}"
+                                      if fz.get("damage") else ""))
+        lines.append(f"  report: {self.files['report.html']}")
+        return "\n".join(lines)
+
+
+def _prepare_out(out_dir: str | os.PathLike[str]) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"output folder {out} is a file, not a folder; give another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ReportError(f"output folder {out}: a parent is a file, not a folder") from None
+    except OSError as exc:
+        raise ReportError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ReportError(f"output folder {out} is not writable")
+    return out
+
+
+def _config(spec: DrivelineSpec) -> tuple[DrivelineConfig | None, Driveline | None]:
+    if spec is None:
+        return None, None
+    if isinstance(spec, DrivelineConfig):
+        return spec, spec.driveline
+    if isinstance(spec, Driveline):
+        return None, spec
+    from pipelines.config import load_config
+
+    cfg = load_config(spec)
+    return cfg, cfg.driveline
+
+
+def _read(recording: str | os.PathLike[str], signals: Any) -> Any:
+    p = Path(recording)
+    if not p.exists():
+        raise ReportError(f"recording {p}: no such file")
+    if p.is_dir():
+        raise ReportError(f"recording {p} is a folder, expected a recording file")
+    try:
+        with open(p, "rb") as fh:
+            fh.read(1)
+    except OSError as exc:
+        raise ReportError(f"recording {p}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return ingest(p, signals)
+    except PtoidError:
+        raise
+    except (OSError, ValueError, EOFError) as exc:
+        raise ReportError(f"recording {p}: cannot read ({type(exc).__name__}: {exc})"
+                          ) from None
+
+
+def make_report(recording: str | os.PathLike[str], signals: Any,
+                out_dir: str | os.PathLike[str], *, driveline: DrivelineSpec = None,
+                model: str = "auto", sn: str | os.PathLike[str] | None = None,
+                m: tuple[float, ...] = A.DEFAULT_M, operating_point: bool = True
+                ) -> ReportResult:
+    """Ingest, fit and count one recording and write its report folder.
+
+    Parameters
+    ----------
+    recording : path
+        CAN/MCAP recording or DAQ table.
+    signals : path or SignalMap
+        The channel map (``signals.toml``).
+    out_dir : path
+        Report folder (created; existing report files are replaced atomically).
+    driveline : path, preset name, DrivelineConfig or Driveline, optional
+        Known inertias for the fit and, if it has a ``[fleet]`` table, the fleet band.
+    model : str
+        ``"auto"`` (BIC selection) or one model of :data:`ident.params.MODELS`.
+    sn : path, optional
+        S-N curve TOML (``ptoid fatigue --sn`` format) for the Miner damage.
+    m : tuple of float
+        Wöhler exponents of the damage-equivalent loads.
+    operating_point : bool
+        Compute the non-linear effective resonance (a stepped-sine sweep).
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    ReportError, PtoidError
+        Unreadable recording or map, unusable output folder or driveline file (one-line
+        messages). A failed *fit* does not raise: the report is written with the reason.
+    """
+    from ident.fit import fit as run_fit
+
+    out = _prepare_out(out_dir)
+    cfg, dl = _config(driveline)
+    ing = _read(recording, signals)
+    table: pd.DataFrame = ing.table
+    if len(table) == 0 or "torque" not in table.columns:
+        raise ReportError(f"recording {recording}: the map gives no torque channel; "
+                          "map 'torque' in the signals file")
+    notes = [f"ingest: {w}" for w in ing.report.warnings]
+    work, a, b = A.trim_edges(table)
+    if a or b:
+        notes.append(f"fit on samples {a}..{len(table) - b - 1}: {a} leading and {b} trailing "
+                     "sample(s) where a channel had not started dropped")
+    fit: FitResult | None = None
+    fit_error: str | None = None
+    try:
+        fit = run_fit(work, model, driveline=dl, operating_point=operating_point)
+    except (IdentificationError, PtoidError) as exc:
+        fit_error = str(exc)
+        notes.append(f"fit: {fit_error}")
+    if fit is not None and not fit.success:
+        notes.append(f"fit did not converge or is unidentifiable: {fit.message}")
+    fz = A.fatigue_summary(table, m=tuple(m), sn=None if sn is None else os.fspath(sn))
+    notes += fz.warnings
+
+    figs: list[tuple[str, str, bytes]] = []  # (id, caption, png)
+    try:
+        trace = A.model_trace(work, fit)
+    except (IdentificationError, PtoidError) as exc:
+        notes.append(f"twist: {exc}")
+        tt = work["time"].to_numpy(dtype=float)
+        nn = np.full(tt.size, np.nan)
+        none = np.zeros(tt.size, dtype=bool)
+        trace = A.ModelTrace(tt, work["torque"].to_numpy(dtype=float), nn, nn, none, none)
+    figs.append(("time", "Time traces: torque, speeds, twist; overrun (out of contact) and "
+                 "slip periods of the fitted model shaded", G.time_traces(table, trace)))
+    if np.isfinite(trace.twist).any():
+        figs.append(("characteristic", "Torque against twist with the fitted static "
+                     "characteristic T(y, ẏ = 0)", G.characteristic(trace,
+                                                                     fit.model if fit else "")))
+    md = A.model_driveline(fit, dl) if fit is not None else None
+    sp = A.spectra(work, md)
+    if sp.error:
+        notes.append(f"data frequency response: {sp.error}")
+    if sp.fallback:
+        notes.append("data frequency response: the output-only spectrum is shown ("
+                     f"{sp.fallback})")
+    figs.append(("frf", "Frequency response: data ("
+                 + ("H1 load torque → shaft torque" if sp.kind == "H1"
+                    else "output-only twist-rate spectrum") + ") and the fitted linear model",
+                 G.frequency_response(sp)))
+    try:
+        fd_or = A.fleet_diagram(fit, cfg, dl, work)
+    except PtoidError as exc:
+        fd_or = f"fleet band: {exc}"
+    fd = fd_or if isinstance(fd_or, A.FleetDiagram) else None
+    if fd is None:
+        notes.append(f"fleet band / interference diagram not drawn: {fd_or}")
+    model_fn = fit.natural_frequencies[0] if fit and fit.natural_frequencies else None
+    data_est = dict(fit.data_estimate) if fit is not None else {}
+    if "natural_frequency_hz" not in data_est and not sp.error and math.isfinite(sp.data_fn):
+        # the fit's estimate failed (or there is no fit): the report's spectrum's estimate
+        data_est = {"method": sp.kind, "natural_frequency_hz": sp.data_fn,
+                    "damping_ratio": sp.data_zeta,
+                    "note": "from the report's spectrum" + (
+                        f"; the fit's estimate failed: {fit.data_estimate['error']}"
+                        if fit is not None and "error" in fit.data_estimate else "")}
+    dfn = data_est.get("natural_frequency_hz")
+    figs.append(("natural-frequency", "Natural frequency: fitted model (95 % interval from "
+                 "k), model at the operating point and data, against the tractor-fleet band",
+                 G.natural_frequency(fd, model_fn, _fn_interval(fit, model_fn),
+                                     dfn if isinstance(dfn, float) else None,
+                                     fit.effective_resonance if fit else None)))
+    if fd is not None:
+        figs.append(("interference", f"Interference diagram at the recording's speed "
+                     f"({fd.source})", G.interference(
+                         fd, f"{Path(recording).name}: interference diagram")))
+    if len(fz.cycles):
+        figs.append(("fatigue", "Rainflow range histogram, from-to matrix and level "
+                     "crossings of the shaft torque", G.fatigue(fz.cycles)))
+    else:
+        notes.append("fatigue: no cycles counted (constant torque)")
+
+    res = ReportResult(recording=str(recording), out_dir=out,
+                       files={n: out / n for n in FILES}, ingest=ing.report, fit=fit,
+                       fit_error=fit_error, fatigue=fz.summary,
+                       fleet=_fleet_dict(fd), notes=notes, model_requested=model,
+                       figures=[f[0] for f in figs], data_estimate=dict(data_est))
+    doc = jsonable({
+        "ptoid_report": 1, "created_utc": dt.datetime.now(dt.UTC).isoformat(),
+        "recording": str(recording), "signals": str(getattr(signals, "source", signals)),
+        "driveline": None if driveline is None else (
+            cfg.source if cfg else getattr(dl, "name", str(driveline))),
+        "model_requested": model,
+        "fit": fit.to_dict() if fit else None, "fit_error": fit_error,
+        "fatigue": fz.summary, "fleet": res.fleet, "ingest": ing.report.to_dict(),
+        "notes": notes, "figures": res.figures, "summary": res.summary_row(),
+        "files": list(FILES),
+    })
+    W.write_parquet(out / "signals.parquet", table)
+    W.write_csv(out / "cycles.csv", fz.cycles.to_frame())
+    W.write_text(out / "report.html", _html(res, figs, cfg, dl, sp))
+    W.write_text(out / "result.json", json.dumps(doc, indent=1, allow_nan=False))
+    return res
+
+
+def _fn_interval(fit: FitResult | None, fn: float | None) -> tuple[float, float] | None:
+    """95 % interval of the model natural frequency from that of k (f ∝ √k)."""
+    if fit is None or fn is None or "k" not in fit.parameters:
+        return None
+    p = fit.parameters["k"]
+    if p.ci95 is None or p.value <= 0:
+        return None
+    lo, hi = max(p.ci95[0], 0.0), p.ci95[1]
+    return (fn * math.sqrt(lo / p.value), fn * math.sqrt(hi / p.value))
+
+
+def _fleet_dict(fd: A.FleetDiagram | None) -> dict[str, Any] | None:
+    if fd is None:
+        return None
+    d = fd.campbell.to_dict()
+    d["source"] = fd.source
+    d["note"] = fd.note
+    d["operating_rpm"] = [v * RPM for v in fd.campbell.operating]
+    return d
+
+
+# -- the HTML page ----------------------------------------------------------------------------
+def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineConfig | None,
+          dl: Driveline | None, sp: A.Spectra) -> str:
+    f = res.fit
+    byid = {i: (c, p) for i, c, p in figs}
+
+    def fig(i: str) -> str:
+        if i not in byid:
+            return ""
+        c, p = byid[i]
+        return H.figure(p, i, c)
+
+    ir = res.ingest
+    meta = (f"recording <code>{H.esc(res.recording)}</code> · {H.esc(ir.kind)} · "
+            f"{ir.samples:,} samples at {ir.rate_hz:g} Hz"
+            + (f" · start {H.esc(ir.start_time_utc)}" if ir.start_time_utc else "")
+            + (f" · driveline {H.esc(cfg.source if cfg else dl.name if dl else '')}"
+               if dl is not None else "")
+            + f" · generated {dt.datetime.now(dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}")
+    sections: list[tuple[str, str]] = []
+
+    # summary
+    if f is not None:
+        status = ('<span class="ok">converged</span>' if f.success
+                  else '<span class="bad">not converged / unidentifiable</span>')
+        fp = ", ".join(f"{ch} {v:.2f} %" for ch, v in f.fit_percent.items())
+        summ = (f"<p>Model <b>{H.esc(f.model)}</b> ({H.esc(f.estimator)} fit, requested "
+                f"{H.esc(res.model_requested)}): {status}. Fit: <b>{H.esc(fp)}</b>. "
+                f"BIC {f.bic:.1f}, {f.n_data:,} data points.</p>")
+        if f.message:
+            summ += f"<p class=\"meta\">{H.esc(f.message)}</p>"
+    else:
+        summ = f'<p class="bad">No fit: {H.esc(res.fit_error)}</p>'
+    fz = res.fatigue
+    dels = ", ".join(f"{H.esc(k)}: {v:.4g} N·m" for k, v in fz["del"]["values_Nm"].items())
+    summ += (f"<p>Fatigue: <b>{fz['total_count']:g}</b> cycles, max range "
+             f"<b>{fz['max_range_Nm']:.4g} N·m</b>; DEL (n_eq = {fz['del']['n_eq']:g}) "
+             f"{dels}" + (f"; Miner damage <b>{fz['damage']['total']:.4g}</b>"
+                          if fz.get("damage") else "; damage: no S-N curve given") + ".</p>")
+    sections.append(("Summary", summ))
+
+    if f is not None:
+        rows = []
+        for p in f.parameters.values():
+            ci = (f"[{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]" if p.ci95
+                  else "fixed" if not p.vary else "not estimated")
+            rows.append([p.name, p.value, p.unit, p.stderr, ci])
+        if "backlash" in f.parameters:
+            rows.append(["total play 2·γ0", 2 * f.parameters["backlash"].value, "rad", None, ""])
+        sections.append(("Parameters (95 % intervals)",
+                         H.table(["parameter", "value", "unit", "std. error", "95 % interval"],
+                                 rows)))
+    nrows: list[list[Any]] = []
+    if f is not None and f.natural_frequencies:
+        ci = _fn_interval(f, f.natural_frequencies[0])
+        nrows.append([f"model (linear, in contact; inertias: {f.inertia_source})",
+                      f.natural_frequencies[0], f.damping_ratios[0],
+                      f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "—"])
+    elif f is not None:
+        nrows.append([f"model: not available ({f.inertia_source})", None, None, ""])
+    if f is not None and f.effective_resonance is not None:
+        nrows.append(["model at the operating point (non-linear sweep)",
+                      f.effective_resonance, None, ""])
+    d = res.data_estimate
+    if "natural_frequency_hz" in d:
+        nrows.append([f"data ({d.get('method')})", d.get("natural_frequency_hz"),
+                      d.get("damping_ratio"), ""])
+    elif "error" in d:
+        nrows.append([f"data: not available ({d['error']})", None, None, ""])
+    fl = res.fleet
+    if fl:
+        for mode in fl["band"]["modes"]:
+            nrows.append([f"fleet band mode {mode['mode']} ({fl['source']})",
+                          H.Raw(f"{mode['low_hz']:.3g}–{mode['high_hz']:.3g}"), None, ""])
+    body = H.table(["natural frequency", "Hz", "damping ratio", "95 % interval (Hz)"], nrows)
+    if fl:
+        lo, hi = fl["operating_rpm"]
+        flagged = fl["flagged"]
+        body += (f"<p>Operating p.t.o. speed {lo:.0f}–{hi:.0f} rev/min; "
+                 + (f'<span class="bad">{len(flagged)} order crossing(s) inside it</span>: '
+                    + ", ".join(H.esc(f"{c['order']} (mode {c['mode']}, "
+                                      f"{c['speed'] * RPM:.0f} rev/min)") for c in flagged)
+                    if flagged else "no excitation order enters the band at operating speed")
+                 + f". <span class=\"meta\">{H.esc(fl['note'])}</span></p>")
+    body += fig("natural-frequency") + fig("interference") + fig("frf")
+    sections.append(("Natural frequencies: model and data", body))
+
+    ev = []
+    if f is not None:
+        for name, st in (("disengaged (overrun / out of contact)", f.disengaged),
+                         ("slipping", f.slipping)):
+            if st is not None:
+                ev.append([name, f"{100 * st.share:.1f} %" if math.isfinite(st.share)
+                           else "—", st.events])
+    body = (H.table(["state", "share of time", "events"], ev) if ev
+            else "<p>No overrun or slip states in the fitted model.</p>")
+    sections.append(("Events", body + fig("time") + fig("characteristic")))
+
+    frows = [["cycles (total count)", fz["total_count"]],
+             ["cycle records", fz["n_cycle_records"]],
+             ["max range (N·m)", fz["max_range_Nm"]],
+             *[[f"DEL {k} (N·m, n_eq = {fz['del']['n_eq']:g})", v]
+               for k, v in fz["del"]["values_Nm"].items()],
+             ["Miner damage", fz["damage"]["total"] if fz.get("damage") else None]]
+    sections.append(("Fatigue (rainflow, ASTM, half residue)",
+                     H.table(["quantity", "value"], frows) + fig("fatigue")))
+
+    if f is not None and f.candidates:
+        crow = [[c["model"] + (" (selected)" if c["model"] == f.model else ""), c.get("bic"),
+                 "ok" if c["success"] else c.get("message", "failed")] for c in
+                sorted(f.candidates, key=lambda c: (not c["success"],
+                                                    c.get("bic") or float("inf")))]
+        sections.append(("Model selection (BIC, lower is better)",
+                         H.table(["model", "BIC", "status"], crow)))
+
+    chrows = [[c.channel, c.source, c.unit, c.times.get("samples"),
+               f"{100 * c.valid_share:.1f} %"] for c in ir.channels]
+    body = H.table(["channel", "source", "unit", "samples", "valid"], chrows)
+    if res.notes:
+        body += ('<h3>Warnings and notes</h3><ul class="warn">'
+                 + "".join(f"<li>{H.esc(n)}</li>" for n in res.notes) + "</ul>")
+    else:
+        body += "<p>No ingest warnings.</p>"
+    body += ("<p class=\"meta\">Files: "
+             + ", ".join(f'<a href="{n}">{n}</a>' for n in FILES) + "</p>")
+    sections.append(("Ingest", body))
+    return H.page(f"ptoid report: {Path(res.recording).name}", meta, sections)
