@@ -25,6 +25,7 @@ Global stage (:func:`grid_thresholds`)
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ident.twist import TwistRecord
 
@@ -143,20 +144,26 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     return out
 
 
-def _hard_fit(model: str, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt: float,
+@njit(cache=True)
+def _hard_fit(backlash: bool, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt: float,
               gap: float) -> tuple[float, float, float]:
-    """Linear (k, c) for a fixed contact geometry and the resulting SSE (normal equations;
-    ``tt`` is Σ T²)."""
-    if model == "backlash":
-        delta = np.maximum(u - gap, 0.0) + np.minimum(u + gap, 0.0)
-    else:
-        delta = np.maximum(u - gap, 0.0)
-    ydm = np.where(delta != 0.0, yd, 0.0)
-    a11 = float(delta @ delta)
-    a12 = float(delta @ ydm)
-    a22 = float(ydm @ ydm)
-    b1 = float(delta @ tq)
-    b2 = float(ydm @ tq)
+    """Linear (k, c) for a fixed contact geometry and the resulting SSE (normal equations
+    in one compiled pass; ``tt`` is Σ T²)."""
+    a11 = a12 = a22 = b1 = b2 = 0.0
+    for i in range(u.size):
+        x = u[i]
+        if x > gap:
+            d = x - gap
+        elif backlash and x < -gap:
+            d = x + gap
+        else:
+            continue
+        v = yd[i]
+        a11 += d * d
+        a12 += d * v
+        a22 += v * v
+        b1 += d * tq[i]
+        b2 += v * tq[i]
     det = a11 * a22 - a12 * a12
     if a11 <= 0.0 or a22 <= 0.0 or det <= 1e-12 * a11 * a22:
         return 0.0, 0.0, tt
@@ -205,7 +212,7 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
         for g in gaps:
             for o in offs:
                 u = base + np.where(is0, o - offsets[0], 0.0)
-                k, c, sse = _hard_fit(model, u, yd, tq, tt, float(g))
+                k, c, sse = _hard_fit(model == "backlash", u, yd, tq, tt, float(g))
                 if k > 0 and sse < best["sse"]:
                     best.update(gap=float(g), offset=float(o), k=k, c=c, sse=sse)
 

@@ -390,6 +390,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     full = _Problem(model, rec, sigma, None, slip)
     res = _minimize(full, p, method, 400)
     nfev += res.nfev
+    extra["nfev_polish"] = int(res.nfev)
     p = res.params
     times["polish"] = _time.perf_counter() - t0
     pred = full.predict(p).copy()

@@ -14,7 +14,7 @@ import pandas as pd
 
 from sim import paper
 from sim.elements import Backlash, FreePlay, Hardening, Overrun, SlipClutch
-from sim.excitation import Constant, RandomBand
+from sim.excitation import Constant, Excitation, RandomBand
 from sim.simulate import simulate
 
 K_TRUE, C_TRUE = 4097.5609756097565, 40.0  # Table 1 referred to the p.t.o. shaft (sim.paper.table1)
@@ -39,7 +39,7 @@ def simulated(model: str, duration: float = 30.0, seed: int = 1, mean: float | N
               rms: float = 150.0) -> pd.DataFrame:
     """The noise-free simulated frame (cached)."""
     m = (0.0 if model == "backlash" else 100.0) if mean is None else mean
-    exc = [Constant(m, "drive"), RandomBand(m, rms, 0.5, 8.0, seed=seed)]
+    exc: list[Excitation] = [Constant(m, "drive"), RandomBand(m, rms, 0.5, 8.0, seed=seed)]
     return simulate(paper.table1(elements=_elements(model)), exc, duration).frame
 
 

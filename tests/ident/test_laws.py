@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -13,7 +15,7 @@ from sim.kernel import F_BACKLASH, F_FREEPLAY, F_HARD, F_OVERRUN, law
 K, C, GAP, K1, TS = 4000.0, 40.0, 0.03, 2.0e5, 150.0
 FLAGS = {"linear": 0, "backlash": F_BACKLASH, "overrun": F_OVERRUN,
          "freeplay-overrun": F_FREEPLAY | F_OVERRUN, "hardening": F_HARD}
-KW = {"linear": {}, "backlash": {"backlash": GAP}, "overrun": {},
+KW: dict[str, dict[str, Any]] = {"linear": {}, "backlash": {"backlash": GAP}, "overrun": {},
       "freeplay-overrun": {"freeplay": GAP}, "hardening": {"k1": K1},
       "slip": {"slip_torque": TS}}
 
