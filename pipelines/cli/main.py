@@ -29,6 +29,8 @@ COMMANDS: tuple[str, ...] = (
     "channels",
     "init_signals",
     "fit",
+    "replay",
+    "monitor",
 )
 
 

@@ -1,0 +1,72 @@
+"""``ptoid replay``: play a CAN log onto a python-can bus with its recorded timing.
+
+Usage::
+
+    ptoid replay RECORDING --interface virtual|socketcan --channel NAME [--rate 1.0|max]
+                 [--loop] [--absolute-times]
+
+``--rate`` is a speed factor (2 = twice as fast as recorded) or ``max`` (as fast as the bus
+takes the frames). Ctrl-C stops the replay. See docs/live.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from pipelines.monitor import open_bus
+from pipelines.replay import replay
+from sim.errors import PtoidError
+
+
+def _rate(text: str) -> float | None:
+    if text.lower() == "max":
+        return None
+    try:
+        r = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a speed factor > 0 or 'max'; got {text!r}") from None
+    if not r > 0:
+        raise argparse.ArgumentTypeError(f"expected a speed factor > 0 or 'max'; got {text!r}")
+    return r
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``replay`` sub-command."""
+    p = subparsers.add_parser(
+        "replay", help="play a CAN log onto a CAN bus with its recorded timing",
+        description="Send the frames of a CAN log (.blf .asc .log .trc .csv .mf4) to a "
+                    "python-can bus, paced by their recorded times.")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--interface", required=True, help="python-can interface: virtual, socketcan")
+    p.add_argument("--channel", required=True, help="bus channel, e.g. vcan0 or a virtual name")
+    p.add_argument("--rate", type=_rate, default=1.0, metavar="1.0|max",
+                   help="speed factor, or max (default 1.0: recorded speed)")
+    p.add_argument("--loop", action="store_true", help="start again at the end (Ctrl-C stops)")
+    p.add_argument("--absolute-times", action="store_true",
+                   help="send the file's own timestamps (default: s since the first frame)")
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    """Run ``ptoid replay``; returns the exit code."""
+    path = Path(args.recording)
+    if not path.is_file():
+        raise PtoidError(f"{path}: no such file")
+    bus = open_bus(args.interface, args.channel)
+    try:
+        try:
+            rep = replay(path, bus, rate=args.rate, loop=args.loop,
+                         relative=not args.absolute_times)
+        except KeyboardInterrupt:
+            print(f"{path.name}: replay interrupted", file=sys.stderr)
+            return 130
+    finally:
+        bus.shutdown()
+    print(f"{path.name}: {rep.frames:,} frames, {rep.recorded_s:.3f} s recorded in "
+          f"{rep.wall_s:.3f} s on {args.interface}:{args.channel}"
+          + (f" ({rep.loops} passes)" if rep.loops > 1 else ""))
+    return 0
