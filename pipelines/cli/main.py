@@ -31,6 +31,7 @@ COMMANDS: tuple[str, ...] = (
     "fit",
     "replay",
     "monitor",
+    "report",
 )
 
 

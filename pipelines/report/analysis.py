@@ -122,12 +122,37 @@ def spans(time: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return [(float(t[a]), float(t[b - 1])) for a, b in _runs(mask)]
 
 
+def _best_offset(law: str, y: np.ndarray, yd: np.ndarray, torque: np.ndarray,
+                 kw: dict[str, float]) -> float:
+    """The twist offset (rad) that best fits the torque with the fitted law (least squares;
+    the linear start value, then a bounded scalar search)."""
+    from scipy.optimize import minimize_scalar
+
+    from ident.laws import torque_law
+
+    if y.size == 0:
+        return 0.0
+    k = kw["k"]
+    off0 = float(np.mean((torque - kw["c"] * yd) / k - y)) if k else 0.0
+    if law in ("linear", "hardening") and kw.get("k1", 0.0) == 0.0:
+        return off0
+    span = max(float(np.ptp(y)), abs(float(np.ptp(torque)) / k) if k else 0.0, 1e-6)
+
+    def cost(o: float) -> float:
+        return float(np.mean((torque - torque_law(law, y + o, yd, **kw)) ** 2))
+
+    r = minimize_scalar(cost, bounds=(off0 - 2 * span, off0 + 2 * span), method="bounded")
+    best = float(r.x)
+    return best if cost(best) <= cost(off0) else off0
+
+
 def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     """Twist, model torque and state masks of the fitted model on the record.
 
     The twist is reconstructed as the estimators do (:func:`ident.twist.reconstruct_twist`,
     NaN runs split into segments) and shifted by the fitted ``twist_offset[_i]`` and
-    ``twist_drift``. Without a fit (or for a failed one) the masks are all False and the
+    ``twist_drift``; a fit without offsets (the dynamic fit keeps its initial twists to
+    itself) gets the least-squares offset of each segment under the fitted law. Without a fit (or for a failed one) the masks are all False and the
     model columns NaN.
     """
     from ident.laws import torque_law
@@ -143,16 +168,22 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     k = _value(fit, "k", float("nan"))
     c = _value(fit, "c", 0.0)
     drift = _value(fit, "twist_drift", 0.0)
-    offs = np.array([_value(fit, "twist_offset" if i == 0 else f"twist_offset_{i}", 0.0)
-                     for i in range(rec.n_segments)])
-    y = rec.twist + offs[rec.segment] + drift * rec.time
-    yd = rec.twist_rate + drift
     kw = {"k": k, "c": c, "backlash": _value(fit, "backlash", 0.0),
           "freeplay": _value(fit, "freeplay", 0.0), "k1": _value(fit, "k1", 0.0),
           "slip_torque": _value(fit, "slip_torque", math.inf)}
+    yd = rec.twist_rate + drift
     if not math.isfinite(k):
-        return ModelTrace(rec.time, rec.torque, y, nan, none, none, source=rec.source)
+        return ModelTrace(rec.time, rec.torque, rec.twist, nan, none, none, source=rec.source)
     law = "linear" if model == "slip" else model  # the slip twist is per stuck segment
+    base = rec.twist + drift * rec.time
+    if "twist_offset" in fit.parameters and math.isfinite(fit.value("twist_offset")):
+        offs = np.array([_value(fit, "twist_offset" if i == 0 else f"twist_offset_{i}", 0.0)
+                         for i in range(rec.n_segments)])
+    else:  # e.g. the dynamic fit: its initial twists are not in the result; re-estimate
+        offs = np.array([_best_offset(law, base[rec.segment == i], yd[rec.segment == i],
+                                      rec.torque[rec.segment == i], kw)
+                         for i in range(rec.n_segments)])
+    y = base + offs[rec.segment]
     pred = torque_law(law, y, yd, **kw)
     if model == "slip":
         pred = np.clip(pred, -kw["slip_torque"], kw["slip_torque"])

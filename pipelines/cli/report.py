@@ -1,0 +1,54 @@
+"""``ptoid report RECORDING --signals MAP [--driveline CONFIG] [--model auto] --out DIR``.
+
+Runs ingest → fit → fatigue on one recording and writes ``DIR/report.html`` (self-contained,
+opens from disk), ``result.json``, ``cycles.csv`` and ``signals.parquet``
+(:func:`pipelines.report.make_report`). Prints the key numbers and the report's path. Exit
+code 0 when the fit converged, 1 when the report was written but the fit failed or did not
+converge, 2 on bad input (one-line message).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ident.params import MODELS
+from sim.errors import ConfigError
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``report`` sub-command."""
+    p = subparsers.add_parser(
+        "report", help="HTML report of one recording: ingest, fit, fatigue, figures",
+        description="Ingest, fit and rainflow-count one recording and write a self-contained "
+        "report folder: report.html, result.json, cycles.csv, signals.parquet.")
+    p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or DAQ table")
+    p.add_argument("--signals", required=True, metavar="MAP", help="channel map (signals.toml)")
+    p.add_argument("--driveline", metavar="CONFIG",
+                   help="TOML driveline file or preset: known inertias and the [fleet] band")
+    p.add_argument("--model", default="auto", choices=["auto", *MODELS])
+    p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve for the Miner damage "
+                   "(ptoid fatigue --sn format)")
+    p.add_argument("--m", default="3,5,8", metavar="M1,M2", help="Wöhler exponents of the DEL")
+    p.add_argument("--no-operating-point", action="store_true",
+                   help="skip the non-linear sweep at the operating point")
+    p.add_argument("--out", required=True, metavar="DIR", help="report folder (created)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``ptoid report``."""
+    from pipelines.report import make_report
+
+    try:
+        ms = tuple(float(v) for v in str(args.m).split(",") if v.strip())
+    except ValueError:
+        raise ConfigError(f"expected comma-separated numbers, e.g. 3,5,8; found {args.m!r}",
+                          field="--m") from None
+    if not ms:
+        raise ConfigError("no Wöhler exponent given", field="--m")
+    res = make_report(args.recording, args.signals, args.out, driveline=args.driveline,
+                      model=args.model, sn=args.sn, m=ms,
+                      operating_point=not args.no_operating_point)
+    print(res.key_numbers())
+    return 0 if res.ok else 1
