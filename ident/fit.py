@@ -34,6 +34,31 @@ from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipCl
 Estimator = Literal["auto", "characteristic", "dynamic"]
 
 
+CHANNELS_USED = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
+                 "drive_torque")
+
+
+def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """Drop the leading and trailing rows where a used channel has not started yet (or has
+    stopped): resampling never extrapolates, so channels that start a few samples apart
+    leave NaN at the ends. Interior NaN runs are left to the estimators (never bridged).
+
+    Returns the trimmed table and the number of rows removed.
+    """
+    cols = [c for c in CHANNELS_USED if c in table.columns]
+    ok = np.all(np.isfinite(table[cols].to_numpy(dtype=float)), axis=1)
+    if not ok.any():
+        raise IdentificationError("no sample has every channel finite "
+                                  f"({', '.join(cols)})")
+    a = int(np.argmax(ok))
+    b = int(ok.size - np.argmax(ok[::-1]))
+    if a == 0 and b == ok.size:
+        return table, 0
+    out = table.iloc[a:b].reset_index(drop=True)
+    out.attrs = dict(table.attrs)
+    return out, int(ok.size - (b - a))
+
+
 def fitted_driveline(params: Mapping[str, float], model: str, i1: float, i2: float,
                      speed: float | None = None) -> Driveline:
     """The two-inertia driveline of fitted parameters (referred values, SI)."""
@@ -135,6 +160,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                   f"{', '.join(MODELS)}")
     if estimator not in ("auto", "characteristic", "dynamic"):
         raise IdentificationError(f"unknown estimator {estimator!r}")
+    table, trimmed = trim_edges(table)
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}
@@ -170,8 +196,10 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         except IdentificationError:
             pass
     t_fit = time.perf_counter()
-    return _result(table, out, best, driveline, cands if model == "auto" else [],
-                   operating_point, {"select_s": t_sel - t0, "fit_s": t_fit - t0})
+    res = _result(table, out, best, driveline, cands if model == "auto" else [],
+                  operating_point, {"select_s": t_sel - t0, "fit_s": t_fit - t0})
+    res.trimmed_samples = trimmed
+    return res
 
 
 def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,

@@ -142,6 +142,7 @@ class FitResult:
     data_estimate: dict[str, Any] = field(default_factory=dict)
     candidates: list[dict[str, Any]] = field(default_factory=list)
     timing_s: dict[str, float] = field(default_factory=dict)
+    trimmed_samples: int = 0
 
     def value(self, name: str) -> float:
         """A parameter's value (SI)."""
@@ -176,7 +177,7 @@ class FitResult:
             "damping_ratios": self.damping_ratios, "inertia_source": self.inertia_source,
             "effective_resonance_hz": self.effective_resonance,
             "data_estimate": self.data_estimate, "candidates": self.candidates,
-            "timing_s": self.timing_s,
+            "timing_s": self.timing_s, "trimmed_samples": self.trimmed_samples,
         })
 
     def report(self) -> str:
