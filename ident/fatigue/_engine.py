@@ -25,6 +25,89 @@ from ._validate import (
 METHODS = {"turning": 0, "astm": 1, "fourpoint": 2}
 
 
+@dataclass(frozen=True)
+class Quantiser:
+    """Load classes applied to every sample before turning points are found.
+
+    Class ``j`` covers ``[lo + j*step, lo + (j+1)*step)`` (left-closed; edges computed as
+    ``j*step + lo`` in float64, as ``numpy.linspace``) and carries ``vbase + j*vstep``, its
+    centre. Build with :meth:`from_levels` (fatpack's ``k`` classes over [min, max]) or
+    :meth:`from_resolution` (fixed width and origin, for streaming).
+    """
+
+    lo: float
+    step: float
+    vbase: float
+    vstep: float
+    resolution: float  # nominal class width, N·m
+    origin: float  # nominal centre of a class, N·m
+    levels: int | None = None
+
+    @property
+    def params(self) -> np.ndarray:
+        return np.array([self.lo, self.step, 1.0 / self.step, self.vbase, self.vstep])
+
+    @classmethod
+    def from_resolution(cls, resolution: float, origin: float = 0.0) -> Quantiser:
+        """Classes of width ``resolution`` centred on ``origin + j*resolution``."""
+        r = check_resolution(resolution)
+        o = float(origin)
+        if not np.isfinite(o):
+            raise ValueError(f"origin must be a finite torque, N·m; got {origin}")
+        return cls(lo=o - 0.5 * r, step=r, vbase=o, vstep=r, resolution=r, origin=o)
+
+    @classmethod
+    def from_levels(cls, levels: int, xmin: float, xmax: float) -> Quantiser | None:
+        """fatpack's ``find_reversals(y, k=levels)`` classes (same float arithmetic).
+
+        ``levels + 1`` classes of width ``w = (xmax - xmin) / levels`` centred on
+        ``xmin + j*w``; ``None`` for a constant signal (nothing to quantise).
+        """
+        k = check_levels(levels)
+        if not xmax > xmin:
+            return None
+        dy = (xmax - xmin) / (2.0 * k)  # fatpack.rainflow.get_load_class_boundaries
+        y0, y1 = xmin - dy, xmax + dy
+        step = (y1 - y0) / (k + 1)  # numpy.linspace(y0, y1, k + 2): edge j = j*step + y0
+        dz = (1.0 * step + y0) - y0  # fatpack: dY = Y[1] - Y[0]
+        return cls(lo=y0, step=step, vbase=y0 + dz / 2.0, vstep=dz,
+                   resolution=(xmax - xmin) / k, origin=float(xmin), levels=k)
+
+
+def check_levels(levels: Any) -> int:
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 1:
+        raise ValueError(f"levels must be an integer >= 1 (fatpack's k); got {levels!r}")
+    return int(levels)
+
+
+def check_resolution(resolution: Any) -> float:
+    try:
+        r = float(resolution)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"resolution must be a class width > 0, N·m; got {resolution!r}") from None
+    if not np.isfinite(r) or r <= 0:
+        raise ValueError(f"resolution must be a finite class width > 0, N·m; got {r}")
+    return r
+
+
+def levels_quantiser(levels: int, x: np.ndarray) -> tuple[Quantiser | None, bool]:
+    """The :meth:`Quantiser.from_levels` classes of a whole signal ``x`` (float64) over the
+    min and max of its finite samples, and whether ``x`` is all finite.
+    The quantiser is ``None`` when ``x`` is constant or has no finite sample."""
+    check_levels(levels)
+    if x.shape[0] == 0:
+        return None, True
+    lo, hi, nan = K.min_max(x)
+    finite = bool(not nan and np.isfinite(lo) and np.isfinite(hi))
+    if not finite:
+        f = x[np.isfinite(x)]
+        if f.shape[0] == 0:
+            return None, False
+        lo, hi = float(f.min()), float(f.max())
+    return Quantiser.from_levels(levels, lo, hi), bool(finite)
+
+
 @dataclass
 class RawSegment:
     """Raw detector output of one finite segment (no policy applied yet)."""
@@ -69,7 +152,13 @@ class Engine:
         and the next finite sample starts a new, independent one (never bridged).
     """
 
-    def __init__(self, method: str, hysteresis: float = 0.0, nan_policy: str = "raise"):
+    def __init__(
+        self,
+        method: str,
+        hysteresis: float = 0.0,
+        nan_policy: str = "raise",
+        quantiser: Quantiser | None = None,
+    ):
         if method not in METHODS:
             raise ValueError(f"method must be one of {tuple(METHODS)}; got {method!r}")
         check_nan_policy(nan_policy)
@@ -81,6 +170,8 @@ class Engine:
         self.has_time: bool | None = None
         self.done: list[RawSegment] = []
         self._scratch = K.scratch()  # per engine: the kernels release the GIL
+        self.quantiser = quantiser
+        self._qp = quantiser.params if quantiser is not None else None
         self._new_live()
 
     # -- live segment -------------------------------------------------------------------
@@ -127,7 +218,13 @@ class Engine:
         self._reserve(n)
         has_t = t is not None
         tt = t if has_t else _NO_TIME
-        if self.hysteresis == 0.0:
+        if self._qp is not None and self.hysteresis == 0.0:
+            K.scan_quant(x, tt, has_t, offset, self._code, self._qp, self._si, self._sf,
+                         *self._stk, *self._out, *self._scratch)  # type: ignore[call-arg]
+        elif self._qp is not None:
+            K.scan(K.quantise(x, self._qp), tt, has_t, offset, self.hysteresis, self._code,
+                   self._si, self._sf, *self._stk, *self._out)
+        elif self.hysteresis == 0.0:
             K.scan_exact(x, tt, has_t, offset, self._code, self._si, self._sf,
                          *self._stk, *self._out, *self._scratch)  # type: ignore[call-arg]
         else:
@@ -168,8 +265,11 @@ class Engine:
         self._new_live()
 
     # -- public -------------------------------------------------------------------------
-    def feed(self, chunk: Any, time: Any = None) -> None:
-        """Feed the next chunk of torque samples (N·m) and, optionally, their times (s)."""
+    def feed(self, chunk: Any, time: Any = None, all_finite: bool = False) -> None:
+        """Feed the next chunk of torque samples (N·m) and, optionally, their times (s).
+
+        ``all_finite=True`` vouches that the chunk is all finite (already checked).
+        """
         x = as_signal(chunk, name="torque chunk")
         n = x.shape[0]
         has_t = time is not None
@@ -185,7 +285,7 @@ class Engine:
         if n == 0:
             return
         offset = self.n_samples
-        if K.all_finite(x):
+        if all_finite or K.all_finite(x):
             self._scan(x, t, offset)
         else:
             finite = np.isfinite(x)

@@ -37,7 +37,19 @@ F_RMAX = 2
 F_RMAX_T = 3
 F_RMIN = 4
 F_RMIN_T = 5
-N_F = 6
+F_QCAND = 6  # quantised path: class number (as float) of the pending sample F_CAND
+N_F = 7
+
+# Quantiser parameters (float64 array ``qp``): sample ``x`` is in class
+# ``q = floor((x - lo) / step)``, corrected so that ``q*step + lo <= x < (q+1)*step + lo``
+# holds in floating point (edges as numpy.linspace computes them), and carries the value
+# ``vbase + q*vstep``.
+Q_LO = 0
+Q_STEP = 1
+Q_INV = 2  # 1 / step (first guess only; the edge test makes the class exact)
+Q_VBASE = 3
+Q_VSTEP = 4
+N_Q = 5
 
 KIND_RESIDUE = 0
 KIND_CLOSED = 1
@@ -286,6 +298,41 @@ def all_finite(x):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def min_max(x):  # pragma: no cover
+    """``(min, max, any NaN)`` of non-empty ``x`` in one pass (eight independent selects; a
+    NaN is never selected, an infinity is: the caller tests ``isfinite(min), isfinite(max)``).
+    One read of the signal instead of numpy's two: on 1e7 samples the passes are bound by
+    memory bandwidth."""
+    n = x.shape[0]
+    nan = False
+    l0 = l1 = l2 = l3 = h0 = h1 = h2 = h3 = x[0]
+    k = 0
+    while k + 4 <= n:
+        a = x[k]
+        b = x[k + 1]
+        c = x[k + 2]
+        d = x[k + 3]
+        nan |= (a != a) | (b != b) | (c != c) | (d != d)
+        l0 = a if a < l0 else l0
+        l1 = b if b < l1 else l1
+        l2 = c if c < l2 else l2
+        l3 = d if d < l3 else l3
+        h0 = a if a > h0 else h0
+        h1 = b if b > h1 else h1
+        h2 = c if c > h2 else h2
+        h3 = d if d > h3 else h3
+        k += 4
+    for j in range(k, n):
+        a = x[j]
+        nan |= a != a
+        l0 = a if a < l0 else l0
+        h0 = a if a > h0 else h0
+    lo = min(min(l0, l1), min(l2, l3))
+    hi = max(max(h0, h1), max(h2, h3))
+    return lo, hi, nan or lo != lo or hi != hi
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _reversals(x, t, has_t, k, k1, offset, pv, d, rv, ri, rt, m):  # pragma: no cover
     """Stage the reversal candidates of samples ``x[k:k1]`` (previous sample value ``pv``,
     last non-zero slope sign ``d``) into ``rv``/``ri``/``rt`` from position ``m``.
@@ -450,6 +497,143 @@ def scan_exact(x, t, has_t, offset, method, si, sf, sv, sidx, st,
             break
     si[I_DIR] = d
     sf[F_CAND] = x[n - 1]
+    si[I_CAND] = offset + n - 1
+    if has_t:
+        sf[F_CAND_T] = t[n - 1]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _cls(xv, lo, step, inv):  # pragma: no cover
+    """Class number (as float) of sample ``xv``: the ``q`` with
+    ``q*step + lo <= xv < (q+1)*step + lo`` in float64 (the first guess is off by one at most,
+    and only next to an edge)."""
+    q = np.floor((xv - lo) * inv)
+    dn = -1.0 if xv < q * step + lo else 0.0
+    up = 1.0 if xv >= (q + 1.0) * step + lo else 0.0
+    return q + dn + up
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def quantise(x, qp):  # pragma: no cover
+    """Quantised values of ``x`` (the class value of every sample; hysteresis path)."""
+    lo = qp[Q_LO]
+    step = qp[Q_STEP]
+    inv = qp[Q_INV]
+    vb = qp[Q_VBASE]
+    vs = qp[Q_VSTEP]
+    out = np.empty(x.shape[0])
+    for j in range(x.shape[0]):
+        out[j] = vb + _cls(x[j], lo, step, inv) * vs
+    return out
+
+
+SUB = 16  # samples tested at once for leaving the current class
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _qstage(x, t, has_t, k, k1, offset, qp, c, d, rv, ri, rt, m, cb):  # pragma: no cover
+    """Stage the turning points of the quantised samples ``x[k:k1]`` into ``rv`` (class
+    numbers) / ``ri`` / ``rt`` from position ``m``; ``c`` is the class of sample ``k-1`` and
+    ``d`` the sign of the last class change.
+
+    A sample changes class only when it leaves ``[c*step + lo, (c+1)*step + lo)``, the edges
+    of the current class: groups of :data:`SUB` samples are tested against those two scalars
+    (vectorised) and only a group with a leaver is walked, branch-free, sample by sample
+    (``cb``: ``SUB + 1`` scratch entries). The sample before a change whose sign differs from
+    the previous one is a turning point (the last of its run: plateau rule). Returns the new
+    ``m``, ``d`` and ``c``.
+    """
+    lo = qp[Q_LO]
+    step = qp[Q_STEP]
+    inv = qp[Q_INV]
+    e0 = c * step + lo
+    e1 = (c + 1.0) * step + lo
+    j = k
+    while j < k1:
+        j1 = min(k1, j + SUB)
+        out = 0
+        for i in range(j, j1):
+            xv = x[i]
+            out |= (xv < e0) | (xv >= e1)
+        if out:  # walk the group branch-free: classes first, then the staging
+            cb[0] = c
+            for i in range(j, j1):
+                cb[i - j + 1] = _cls(x[i], lo, step, inv)
+            for i in range(j, j1):
+                cc = cb[i - j + 1]
+                pc = cb[i - j]
+                dk = (cc > pc) - (cc < pc)
+                rv[m] = pc
+                ri[m] = offset + i - 1
+                if has_t:
+                    rt[m] = t[i - 1]
+                m += d * dk < 0
+                d += (dk != 0) * (dk - d)
+            c = cb[j1 - j]
+            e0 = c * step + lo
+            e1 = (c + 1.0) * step + lo
+        j = j1
+    return m, d, c
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scan_quant(x, t, has_t, offset, method, qp, si, sf, sv, sidx, st,
+               ofv, otv, ofi, oti, oft, ott, okind, rv, ri, rt):  # pragma: no cover
+    """Quantised counterpart of :func:`scan_exact` (``h == 0``): every sample stands for its
+    class (``qp``, see ``Q_*``), decided on the fly (:func:`_qstage`); turning points are found
+    on the class numbers (a run of samples in one class is a plateau) and only the staged
+    turning points are converted to their class values ``vbase + q*vstep`` before the
+    rainflow stack. Same state, chunking and outputs as :func:`scan_exact`.
+    """
+    n = x.shape[0]
+    cap = rv.shape[0] - 1
+    lo = qp[Q_LO]
+    step = qp[Q_STEP]
+    inv = qp[Q_INV]
+    vb = qp[Q_VBASE]
+    vs = qp[Q_VSTEP]
+    m = 0
+    d = si[I_DIR]
+    cb = np.empty(SUB + 1)
+    c = _cls(x[0], lo, step, inv)
+    if si[I_STARTED] == 0:
+        si[I_STARTED] = 1
+        si[I_START] = offset
+        rv[0] = c
+        ri[0] = offset
+        if has_t:
+            rt[0] = t[0]
+        m = 1
+    else:
+        pc = sf[F_QCAND]
+        dk = (c > pc) - (c < pc)
+        if d * dk < 0:
+            rv[0] = pc
+            ri[0] = si[I_CAND]
+            if has_t:
+                rt[0] = sf[F_CAND_T]
+            m = 1
+        if dk != 0:
+            d = dk
+    k = 1
+    while True:
+        k1 = min(n, k + cap - m)
+        if k1 > k:
+            m, d, c = _qstage(x, t, has_t, k, k1, offset, qp, c, d, rv, ri, rt, m, cb)
+        for j in range(m):
+            rv[j] = vb + rv[j] * vs
+        if method == 1:
+            _astm(rv, ri, rt, m, has_t, si, sv, sidx, st, ofv, otv, ofi, oti, oft, ott, okind)
+        else:
+            _stack(rv, ri, rt, m, has_t, method, si, sv, sidx, st,
+                   ofv, otv, ofi, oti, oft, ott, okind)
+        m = 0
+        k = k1
+        if k >= n:
+            break
+    si[I_DIR] = d
+    sf[F_QCAND] = c
+    sf[F_CAND] = vb + c * vs
     si[I_CAND] = offset + n - 1
     if has_t:
         sf[F_CAND_T] = t[n - 1]

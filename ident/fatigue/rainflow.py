@@ -3,9 +3,10 @@
 Conventions
 -----------
 * The signal is shaft torque in N·m; ranges are peak-to-valley, amplitudes half of that.
-* Turning points are exact sample values (no quantisation). The first and the last sample of
-  every finite segment are turning points; on a plateau the turning point is the plateau's
-  last sample (as in the ``rainflow`` package).
+* Turning points are exact sample values by default. ``levels=K`` or ``resolution=R``
+  quantise every sample into load classes first (see *Quantisation*). The first and the
+  last sample of every finite segment are turning points; on a plateau the turning point is
+  the plateau's last sample (as in the ``rainflow`` package).
 * ``method="astm"`` (ASTM E1049-85, 5.4.4, three-point): a range Y that contains the starting
   point is counted as a half cycle at once. ``method="fourpoint"`` (ISO 12110-2, DIN 45667):
   only closed cycles are extracted; the inner range of four consecutive turning points is
@@ -22,6 +23,17 @@ Hysteresis
 ``hysteresis=h`` (N·m) accepts a reversal only once the torque has moved back by more than
 ``h``; this removes the small cycles (range ``<= h``) and keeps the larger ones. With ``h=0``
 every change of direction counts.
+
+Quantisation (optional; default exact)
+--------------------------------------
+``levels=K`` reproduces ``fatpack.find_reversals(y, k=K)`` (same float arithmetic, so the
+counts match fatpack's): with ``w = (max - min)/K`` over the finite samples, there are
+``K + 1`` classes centred on ``min + j*w`` (``j = 0..K``); class ``j`` holds
+``[min + (j - 1/2)*w, min + (j + 1/2)*w)`` — left-closed, so a sample exactly on an edge goes
+to the upper class (``numpy.digitize``) — and a turning point carries its class *centre*.
+Consecutive samples in one class form a plateau. ``resolution=R`` (with ``origin=O``, default
+0) uses classes of width ``R`` centred on ``O + j*R`` with the same rules; it needs no
+min/max and works when streaming. ``hysteresis`` applies after quantisation.
 """
 
 from __future__ import annotations
@@ -31,7 +43,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _kernel as K
-from ._engine import RawSegment
+from ._engine import Quantiser, RawSegment, check_levels, levels_quantiser
+from ._validate import as_signal
 from .result import Cycles, TurningPoints
 
 if TYPE_CHECKING:
@@ -139,6 +152,9 @@ def rainflow(
     residue: str = "half",
     hysteresis: float = 0.0,
     nan_policy: str = "raise",
+    levels: int | None = None,
+    resolution: float | None = None,
+    origin: float = 0.0,
 ) -> Cycles:
     """Rainflow-count a shaft-torque signal.
 
@@ -158,6 +174,15 @@ def rainflow(
     nan_policy : {"raise", "split"}
         ``"raise"`` (default): NaN samples are an error. ``"split"``: each NaN-free run is
         counted as its own history (own endpoints and residue); NaN runs are never bridged.
+    levels : int, optional
+        Quantise into fatpack's ``k = levels`` classes over [min, max] first (module
+        docstring: class ``j`` centred on ``min + j*(max - min)/levels``; a turning point
+        carries its class centre). Default ``None``: exact.
+    resolution : float, optional
+        Quantise into classes of this width, N·m, centred on ``origin + j*resolution``
+        (exclusive with ``levels``).
+    origin : float
+        A class centre, N·m (default 0), with ``resolution``.
 
     Returns
     -------
@@ -178,7 +203,16 @@ def rainflow(
     """
     from .stream import RainflowCounter  # the batch count is the streaming count in one chunk
 
+    quantiser: Quantiser | None = None
+    all_finite = False
+    if levels is not None:
+        check_levels(levels)
+        if resolution is not None:
+            raise ValueError("give levels=K or resolution=R (N·m), not both")
+        torque = as_signal(torque, name="torque chunk")
+        quantiser, all_finite = levels_quantiser(levels, torque)
     counter: RainflowCounter = RainflowCounter(
-        method=method, residue=residue, hysteresis=hysteresis, nan_policy=nan_policy
+        method=method, residue=residue, hysteresis=hysteresis, nan_policy=nan_policy,
+        resolution=resolution, origin=origin, _quantiser=quantiser,
     )
-    return counter.process(torque, time).result()
+    return counter.process(torque, time, _all_finite=all_finite).result()

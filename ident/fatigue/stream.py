@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ._engine import Engine
+from ._engine import Engine, Quantiser
 from ._validate import SignalError
 from .rainflow import RAINFLOW_METHODS, check_residue_policy, cycles_from_segments
 from .result import Cycles
@@ -37,6 +37,17 @@ class RainflowCounter:
     nan_policy : {"raise", "split"}
         ``"raise"`` (default) rejects NaN samples; ``"split"`` ends the current segment at a NaN
         run and starts an independent one at the next finite sample.
+    resolution : float, optional
+        Quantise every sample first into classes of this width, N·m, centred on
+        ``origin + j*resolution`` (class ``j`` holds ``[origin + (j - 1/2)*resolution,
+        origin + (j + 1/2)*resolution)``; a turning point carries its class centre). Default
+        ``None``: exact values.
+    origin : float
+        Centre of one class, N·m (default 0), with ``resolution``.
+    levels : None
+        Not available when streaming: ``levels=K`` classes span the min and max of the whole
+        signal, unknown until its end. Use ``resolution`` and ``origin`` (e.g. ``(max - min)/K``
+        and ``min`` of a known load range) or :func:`ident.fatigue.rainflow` on the whole signal.
 
     Attributes
     ----------
@@ -58,21 +69,38 @@ class RainflowCounter:
         residue: str = "half",
         hysteresis: float = 0.0,
         nan_policy: str = "raise",
+        resolution: float | None = None,
+        origin: float = 0.0,
+        levels: int | None = None,
+        *,
+        _quantiser: Quantiser | None = None,
     ) -> None:
         if method not in RAINFLOW_METHODS:
             raise ValueError(f"method must be one of {RAINFLOW_METHODS}; got {method!r}")
         check_residue_policy(residue)
+        if levels is not None:
+            raise ValueError(
+                f"levels={levels!r} needs the whole signal: its classes span the signal's min "
+                "and max, unknown while streaming. Give the streaming counter a fixed class "
+                "width instead, resolution=R (N·m) with origin=O (a class centre, N·m), e.g. "
+                "resolution=(max - min)/K, origin=min of the expected load range; or call "
+                "rainflow(x, levels=K) on the whole signal"
+            )
         self.method = method
         self.residue = residue
         self.hysteresis = float(hysteresis)
         self.nan_policy = nan_policy
-        self._engine = Engine(method, hysteresis, nan_policy)
+        if _quantiser is None and resolution is not None:
+            _quantiser = Quantiser.from_resolution(resolution, origin)
+        self.quantiser = _quantiser
+        self._engine = Engine(method, hysteresis, nan_policy, _quantiser)
 
     @property
     def n_samples_(self) -> int:
         return self._engine.n_samples
 
-    def process(self, chunk: Any, time: Any = None) -> RainflowCounter:
+    def process(self, chunk: Any, time: Any = None, *, _all_finite: bool = False
+                ) -> RainflowCounter:
         """Count the next chunk of torque samples.
 
         Parameters
@@ -87,7 +115,7 @@ class RainflowCounter:
         RainflowCounter
             ``self``, so that calls chain.
         """
-        self._engine.feed(chunk, time)
+        self._engine.feed(chunk, time, _all_finite)
         return self
 
     def result(self) -> Cycles:
@@ -141,15 +169,17 @@ class RainflowCounter:
         Raises
         ------
         ValueError
-            If the counters differ in method, residue policy, hysteresis or NaN policy.
+            If the counters differ in method, residue policy, hysteresis, NaN policy or
+        quantisation.
         """
-        merged = RainflowCounter(self.method, self.residue, self.hysteresis, self.nan_policy)
+        merged = RainflowCounter(self.method, self.residue, self.hysteresis, self.nan_policy,
+                                 _quantiser=self.quantiser)
+        mine = (self.method, self.residue, self.hysteresis, self.nan_policy, self.quantiser)
         for c in (self, *others):
-            settings = (c.method, c.residue, c.hysteresis, c.nan_policy)
-            if settings != (self.method, self.residue, self.hysteresis, self.nan_policy):
+            settings = (c.method, c.residue, c.hysteresis, c.nan_policy, c.quantiser)
+            if settings != mine:
                 raise ValueError(
-                    "cannot merge counters with different settings: "
-                    f"{(self.method, self.residue, self.hysteresis, self.nan_policy)} vs {settings}"
+                    f"cannot merge counters with different settings: {mine} vs {settings}"
                 )
             merged._engine.absorb(c._engine)
         return merged

@@ -2,7 +2,9 @@
 
 Rules (shared with the rainflow counter, which uses the same compiled detector):
 
-* Values are the exact samples (N·m); nothing is quantised.
+* Values are the exact samples (N·m) by default. ``levels=K`` / ``resolution=R`` quantise
+  every sample into load classes first (conventions in :mod:`ident.fatigue.rainflow`); a run
+  of samples in one class is then a plateau and a turning point carries its class centre.
 * The first and the last sample of every finite segment are turning points.
 * On a plateau the turning point is the plateau's last sample.
 * ``hysteresis=h`` (N·m): a reversal is accepted only once the torque has moved back by more
@@ -19,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ._engine import Engine
-from ._validate import SignalError
+from ._engine import Engine, Quantiser, check_levels, levels_quantiser
+from ._validate import SignalError, as_signal
 from .result import TurningPoints
 
 
@@ -33,16 +35,26 @@ class TurningPointDetector:
         Hysteresis gate h, N·m (default 0).
     nan_policy : {"raise", "split"}
         See the module docstring.
+    resolution : float, optional
+        Class width, N·m, of an optional quantisation (classes centred on
+        ``origin + j*resolution``); default exact.
+    origin : float
+        A class centre, N·m (default 0).
     """
 
-    def __init__(self, hysteresis: float = 0.0, nan_policy: str = "raise") -> None:
+    def __init__(self, hysteresis: float = 0.0, nan_policy: str = "raise",
+                 resolution: float | None = None, origin: float = 0.0, *,
+                 _quantiser: Quantiser | None = None) -> None:
         self.hysteresis = float(hysteresis)
         self.nan_policy = nan_policy
-        self._engine = Engine("turning", hysteresis, nan_policy)
+        if _quantiser is None and resolution is not None:
+            _quantiser = Quantiser.from_resolution(resolution, origin)
+        self._engine = Engine("turning", hysteresis, nan_policy, _quantiser)
 
-    def process(self, chunk: Any, time: Any = None) -> TurningPointDetector:
+    def process(self, chunk: Any, time: Any = None, *, _all_finite: bool = False
+                ) -> TurningPointDetector:
         """Examine the next chunk of torque samples (N·m), with optional times (s)."""
-        self._engine.feed(chunk, time)
+        self._engine.feed(chunk, time, _all_finite)
         return self
 
     def result(self) -> TurningPoints:
@@ -69,7 +81,8 @@ class TurningPointDetector:
 
 
 def turning_points(
-    torque: Any, time: Any = None, *, hysteresis: float = 0.0, nan_policy: str = "raise"
+    torque: Any, time: Any = None, *, hysteresis: float = 0.0, nan_policy: str = "raise",
+    levels: int | None = None, resolution: float | None = None, origin: float = 0.0,
 ) -> TurningPoints:
     """Turning points of a shaft-torque signal.
 
@@ -83,6 +96,8 @@ def turning_points(
         Hysteresis gate h, N·m (default 0: every change of direction).
     nan_policy : {"raise", "split"}
         ``"raise"`` rejects NaN samples; ``"split"`` gives each NaN-free run its own segment.
+    levels, resolution, origin
+        Optional quantisation, as in :func:`ident.fatigue.rainflow` (default exact).
 
     Returns
     -------
@@ -94,4 +109,14 @@ def turning_points(
     >>> turning_points([0.0, 1.0, 1.0, 0.5, 2.0]).index.tolist()
     [0, 2, 3, 4]
     """
-    return TurningPointDetector(hysteresis, nan_policy).process(torque, time).result()
+    quantiser: Quantiser | None = None
+    all_finite = False
+    if levels is not None:
+        check_levels(levels)
+        if resolution is not None:
+            raise ValueError("give levels=K or resolution=R (N·m), not both")
+        torque = as_signal(torque, name="torque chunk")
+        quantiser, all_finite = levels_quantiser(levels, torque)
+    detector = TurningPointDetector(hysteresis, nan_policy, resolution, origin,
+                                    _quantiser=quantiser)
+    return detector.process(torque, time, _all_finite=all_finite).result()

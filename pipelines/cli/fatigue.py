@@ -2,7 +2,8 @@
 
 Usage::
 
-    ptoid fatigue INPUT [--signals MAP] [--channel torque] [--hysteresis H] [--m 3,5,8]
+    ptoid fatigue INPUT [--signals MAP] [--channel torque] [--hysteresis H]
+                  [--levels K | --resolution R] [--m 3,5,8]
                   [--neq N] [--method astm|fourpoint] [--residue half|full|repeated|discard]
                   [--nan raise|split] [--sn CURVE.toml] --json out.json [--csv cycles.csv]
                   [--plot F.png]
@@ -64,6 +65,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--channel", default="torque", help="torque column, N·m (default: torque)")
     p.add_argument("--hysteresis", type=float, default=0.0, metavar="H",
                    help="hysteresis gate, N·m (default 0)")
+    quant = p.add_mutually_exclusive_group()
+    quant.add_argument("--levels", type=int, default=None, metavar="K",
+                       help="quantise into fatpack's K classes over [min, max] first "
+                            "(class centres min + j*(max-min)/K; default: exact)")
+    quant.add_argument("--resolution", type=float, default=None, metavar="R",
+                       help="quantise into classes of width R N·m centred on j*R first "
+                            "(default: exact)")
     p.add_argument("--m", default="3,5,8", metavar="M1,M2", help="Wöhler exponents for the DEL")
     p.add_argument("--neq", type=float, default=None,
                    help="equivalent cycle count for the DEL (default: duration in s, 1 Hz DEL)")
@@ -194,13 +202,16 @@ def handler(args: argparse.Namespace) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("error", F.FatigueWarning)
             cycles = F.rainflow(torque, time, method=args.method, residue=args.residue,
-                                hysteresis=args.hysteresis, nan_policy=args.nan)
+                                hysteresis=args.hysteresis, nan_policy=args.nan,
+                                levels=args.levels, resolution=args.resolution)
     except F.FatigueWarning as w:
         raise FatigueInputError(
             f"{path.name}: channel {args.channel!r}: {w}; check --channel"
         ) from None
     except F.SignalError as exc:
         raise FatigueInputError(f"{path.name}: channel {args.channel!r}: {exc}") from None
+    except ValueError as exc:  # --levels / --resolution out of range
+        raise FatigueInputError(str(exc)) from None
     duration = float(time[-1] - time[0]) if time is not None and time.size > 1 else None
     neq = args.neq if args.neq is not None else (duration if duration else float(torque.size))
     dels = np.atleast_1d(F.damage_equivalent_load(cycles, ms, neq))
@@ -209,6 +220,7 @@ def handler(args: argparse.Namespace) -> int:
         "n_samples": int(torque.size), "duration_s": duration,
         "method": args.method, "residue_policy": args.residue,
         "hysteresis_Nm": args.hysteresis, "nan_policy": args.nan,
+        "levels": args.levels, "resolution_Nm": args.resolution,
         "n_cycle_records": len(cycles), "total_count": cycles.total_count,
         "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
         "del": {"n_eq": neq, "ranges": True,
