@@ -620,8 +620,10 @@ class Monitor:
         """Emit the grid to the end of the record (NaN after each channel's last sample, as
         the batch ingest) and return the final result."""
         if self.t_start is None and self._first_ns is not None:
-            self._now = None
-            self._rate_probe_forced()
+            try:
+                self._rate_probe_forced()
+            except PtoidError as exc:  # too little data to start the grid: say so
+                self.warnings.append(str(exc))
         if self.t_start is not None and self.rate_hz is not None:
             t_end = max(self._last_ns.values())
             n = int(np.floor((t_end - self.t_start) * self.rate_hz / 1e9)) + 1
