@@ -123,7 +123,7 @@ def spans(time: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
 
 
 def _best_offset(law: str, y: np.ndarray, yd: np.ndarray, torque: np.ndarray,
-                 kw: dict[str, float]) -> float:
+                 kw: dict[str, Any]) -> float:
     """The twist offset (rad) that best fits the torque with the fitted law (least squares;
     the linear start value, then a bounded scalar search)."""
     from scipy.optimize import minimize_scalar
@@ -152,8 +152,8 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     The twist is reconstructed as the estimators do (:func:`ident.twist.reconstruct_twist`,
     NaN runs split into segments) and shifted by the fitted ``twist_offset[_i]`` and
     ``twist_drift``; a fit without offsets (the dynamic fit keeps its initial twists to
-    itself) gets the least-squares offset of each segment under the fitted law. Without a fit (or for a failed one) the masks are all False and the
-    model columns NaN.
+    itself) gets the least-squares offset of each segment under the fitted law. Without a
+    fit (or for a failed one) the masks are all False and the model columns NaN.
     """
     from ident.laws import torque_law
     from ident.twist import reconstruct_twist
@@ -168,7 +168,7 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     k = _value(fit, "k", float("nan"))
     c = _value(fit, "c", 0.0)
     drift = _value(fit, "twist_drift", 0.0)
-    kw = {"k": k, "c": c, "backlash": _value(fit, "backlash", 0.0),
+    kw: dict[str, Any] = {"k": k, "c": c, "backlash": _value(fit, "backlash", 0.0),
           "freeplay": _value(fit, "freeplay", 0.0), "k1": _value(fit, "k1", 0.0),
           "slip_torque": _value(fit, "slip_torque", math.inf)}
     yd = rec.twist_rate + drift

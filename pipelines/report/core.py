@@ -467,10 +467,10 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
                                  rows)))
     nrows: list[list[Any]] = []
     if f is not None and f.natural_frequencies:
-        ci = _fn_interval(f, f.natural_frequencies[0])
+        fci = _fn_interval(f, f.natural_frequencies[0])
         nrows.append([f"model (linear, in contact; inertias: {f.inertia_source})",
                       f.natural_frequencies[0], f.damping_ratios[0],
-                      f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci else "—"])
+                      f"[{fci[0]:.4g}, {fci[1]:.4g}]" if fci else "—"])
     elif f is not None:
         nrows.append([f"model: not available ({f.inertia_source})", None, None, ""])
     if f is not None and f.effective_resonance is not None:

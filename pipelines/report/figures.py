@@ -180,7 +180,11 @@ def natural_frequency(fd: FleetDiagram | None, model_fn: float | None,
     ax.set_xlim(0, 1.3 * top if top > 0 else 10)
     ax.set_xlabel("natural frequency (Hz)")
     ax.set_title("Natural frequency and the tractor-fleet band")
-    ax.legend(fontsize=7, loc="upper right")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper right")
+    else:
+        ax.text(0.5, 0.5, "no natural frequency available", ha="center", va="center",
+                transform=ax.transAxes)
     ax.grid(alpha=0.3, axis="x")
     fig.tight_layout()
     return to_png(fig)

@@ -34,7 +34,10 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
 
 def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically."""
-    return _atomic(Path(path), lambda t: t.write_bytes(data))
+    def write(t: Path) -> None:
+        t.write_bytes(data)
+
+    return _atomic(Path(path), write)
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:
