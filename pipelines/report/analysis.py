@@ -254,6 +254,7 @@ class Spectra:
     data_fn: float
     model_fn: float | None
     error: str | None = None
+    model_frequency: np.ndarray = field(default_factory=lambda: np.empty(0))
     fallback: str | None = None
     data_zeta: float = float("nan")
 
@@ -262,7 +263,7 @@ def _raw_spectrum(table: pd.DataFrame) -> Any:
     """The twist-rate (else torque) Welch PSD without a modal estimate (NaN f_n)."""
     from scipy import signal
 
-    from ident.spectral import SpectralEstimate, _finite_block, _nperseg
+    from ident.spectral import SpectralEstimate, _finite_block
 
     cols = ["speed_in", "speed_out"] if {"speed_in", "speed_out"} <= set(table.columns) \
         else ["torque"]
@@ -274,7 +275,9 @@ def _raw_spectrum(table: pd.DataFrame) -> Any:
     if y.size < 16:
         return None
     fs = float(table.attrs.get("rate_hz") or 1.0 / np.median(np.diff(table["time"])))
-    f, p = signal.welch(signal.detrend(y), fs=fs, nperseg=_nperseg(y.size, fs, None))
+    # two averages at most: the finest lines a short record allows (no modal fit on them)
+    nps = max(min(y.size, 256), y.size // 2)
+    f, p = signal.welch(signal.detrend(y), fs=fs, nperseg=nps)
     return SpectralEstimate("output-only", float("nan"), float("nan"), f, p, None,
                             float(f[1] - f[0]))
 
@@ -302,22 +305,26 @@ def spectra(table: pd.DataFrame, model: Driveline | None) -> Spectra:
                                None, h1_error)
     f = np.asarray(est.frequency, dtype=float)
     resp: np.ndarray | None = None
+    fm = np.empty(0)
     mfn: float | None = None
     if model is not None and f.size > 1:
         from sim.modal import modal_analysis
 
         mfn = float(modal_analysis(model).natural_frequencies[0])
-        lr = linear_response(model, np.maximum(f, 1e-6))
+        # the model on a fine grid (the data's lines may be coarse for a short record)
+        fm = np.linspace(max(float(f[1]) / 2, 1e-3), float(f[-1]), 2000)
+        lr = linear_response(model, fm)
         if est.method == "H1":
             resp = np.abs(lr.torque)
         else:
-            tw = np.abs(2j * np.pi * f * lr.twist) ** 2
+            tw = np.abs(2j * np.pi * fm * lr.twist) ** 2
             data = np.abs(np.asarray(est.response))
             j = int(np.argmax(data[1:])) + 1  # scaled to the data's largest line
-            resp = tw * (data[j] / tw[j]) if tw[j] > 0 else tw
+            at = float(np.interp(f[j], fm, tw))
+            resp = tw * (data[j] / at) if at > 0 else tw
     return Spectra(est.method, f, np.asarray(est.response), resp,
                    None if est.coherence is None else np.asarray(est.coherence),
-                   float(est.natural_frequency), mfn, fallback=h1_error,
+                   float(est.natural_frequency), mfn, model_frequency=fm, fallback=h1_error,
                    data_zeta=float(est.damping_ratio))
 
 

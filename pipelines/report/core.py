@@ -109,6 +109,7 @@ class ReportResult:
     model_requested: str = "auto"
     figures: list[str] = field(default_factory=list)
     data_estimate: dict[str, Any] = field(default_factory=dict)
+    events: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -152,10 +153,10 @@ class ReportResult:
             "fn_effective_hz": f.effective_resonance if f else None,
             "fn_data_hz": d.get("natural_frequency_hz"), "zeta_data": d.get("damping_ratio"),
             "data_method": d.get("method"),
-            "disengaged_share": f.disengaged.share if f and f.disengaged else None,
-            "disengaged_events": f.disengaged.events if f and f.disengaged else None,
-            "slipping_share": f.slipping.share if f and f.slipping else None,
-            "slipping_events": f.slipping.events if f and f.slipping else None,
+            "disengaged_share": self.events.get("disengaged", {}).get("share"),
+            "disengaged_events": self.events.get("disengaged", {}).get("events"),
+            "slipping_share": self.events.get("slipping", {}).get("share"),
+            "slipping_events": self.events.get("slipping", {}).get("events"),
             "duration_s": self.fatigue.get("duration_s"), "samples": self.ingest.samples,
             "rate_hz": self.ingest.rate_hz,
             "cycles_total": self.fatigue.get("total_count"),
@@ -326,6 +327,7 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
         figs.append(("characteristic", "Torque against twist with the fitted static "
                      "characteristic T(y, ẏ = 0)", G.characteristic(trace,
                                                                      fit.model if fit else "")))
+    events = _events(fit, trace)
     md = A.model_driveline(fit, dl) if fit is not None else None
     sp = A.spectra(work, md)
     if sp.error:
@@ -373,7 +375,8 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
                        files={n: out / n for n in FILES}, ingest=ing.report, fit=fit,
                        fit_error=fit_error, fatigue=fz.summary,
                        fleet=_fleet_dict(fd), notes=notes, model_requested=model,
-                       figures=[f[0] for f in figs], data_estimate=dict(data_est))
+                       figures=[f[0] for f in figs], data_estimate=dict(data_est),
+                       events=events)
     doc = jsonable({
         "ptoid_report": 1, "created_utc": dt.datetime.now(dt.UTC).isoformat(),
         "recording": str(recording), "signals": str(getattr(signals, "source", signals)),
@@ -382,7 +385,8 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
         "model_requested": model,
         "fit": fit.to_dict() if fit else None, "fit_error": fit_error,
         "fatigue": fz.summary, "fleet": res.fleet, "ingest": ing.report.to_dict(),
-        "notes": notes, "figures": res.figures, "summary": res.summary_row(),
+        "events": events, "notes": notes, "figures": res.figures,
+        "summary": res.summary_row(),
         "files": list(FILES),
     })
     W.write_parquet(out / "signals.parquet", table)
@@ -390,6 +394,25 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
     W.write_text(out / "report.html", _html(res, figs, cfg, dl, sp))
     W.write_text(out / "result.json", json.dumps(doc, indent=1, allow_nan=False))
     return res
+
+
+def _events(fit: FitResult | None, trace: A.ModelTrace) -> dict[str, dict[str, Any]]:
+    """Overrun and slip statistics: the fit's own, else the fitted model replayed on the
+    record by the report (:func:`analysis.model_trace`), for models with those states."""
+    from ident.result import EventStats
+
+    out: dict[str, dict[str, Any]] = {}
+    if fit is None:
+        return out
+    for name, st, mask, models in (
+            ("disengaged", fit.disengaged, trace.disengaged,
+             ("overrun", "freeplay-overrun", "backlash")),
+            ("slipping", fit.slipping, trace.slipping, ("slip",))):
+        if st is not None:
+            out[name] = {**st.to_dict(), "source": fit.estimator}
+        elif fit.model in models and mask.size:
+            out[name] = {**EventStats.from_mask(mask).to_dict(), "source": "report"}
+    return out
 
 
 def _fn_interval(fit: FitResult | None, fn: float | None) -> tuple[float, float] | None:
@@ -501,13 +524,15 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     sections.append(("Natural frequencies: model and data", body))
 
     ev = []
-    if f is not None:
-        for name, st in (("disengaged (overrun / out of contact)", f.disengaged),
-                         ("slipping", f.slipping)):
-            if st is not None:
-                ev.append([name, f"{100 * st.share:.1f} %" if math.isfinite(st.share)
-                           else "—", st.events])
-    body = (H.table(["state", "share of time", "events"], ev) if ev
+    for name, label in (("disengaged", "disengaged (overrun / out of contact)"),
+                        ("slipping", "slipping")):
+        st = res.events.get(name)
+        if st is not None:
+            share = st["share"]
+            ev.append([label, f"{100 * share:.1f} %" if math.isfinite(share) else "—",
+                       st["events"], "fit" if st["source"] != "report"
+                       else "fitted model replayed on the record"])
+    body = (H.table(["state", "share of time", "events", "from"], ev) if ev
             else "<p>No overrun or slip states in the fitted model.</p>")
     sections.append(("Events", body + fig("time") + fig("characteristic")))
 

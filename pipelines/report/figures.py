@@ -127,7 +127,9 @@ def frequency_response(sp: Spectra) -> bytes:
     ylab = "|torque / load torque|" if sp.kind == "H1" else "twist-rate PSD ((rad/s)²/Hz)"
     ax.semilogy(f[sel], np.abs(sp.data[sel]), lw=1, label=f"data ({sp.kind})")
     if sp.model is not None:
-        ax.semilogy(f[sel], sp.model[sel], "k--", lw=1.2, label="fitted linear model"
+        fm = sp.model_frequency
+        ms = fm <= top
+        ax.semilogy(fm[ms], sp.model[ms], "k--", lw=1.2, label="fitted linear model"
                     + ("" if sp.kind == "H1" else " (scaled)"))
     if math.isfinite(sp.data_fn):
         ax.axvline(sp.data_fn, color="tab:blue", ls=":", lw=1,

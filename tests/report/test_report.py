@@ -236,3 +236,17 @@ def test_cli_writes_the_report(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert rc == 0
     assert "model linear" in text and str(out / "report.html") in text
     assert sorted(p.name for p in out.iterdir()) == sorted(FILES)
+
+
+def test_overrun_periods_are_counted_and_shaded(tmp_path: Path) -> None:
+    rec = DATA / "overrun.blf"
+    res = make_report(rec, DATA / "overrun.blf.signals.toml", tmp_path / "o",
+                      driveline=DATA / "configs" / "overrun.toml", model="overrun",
+                      operating_point=False)
+    dis = res.events["disengaged"]
+    assert 0.2 < dis["share"] < 0.7 and dis["events"] >= 5  # ≈ 3.27 Hz load, 3 s record
+    row = res.summary_row()
+    assert row["disengaged_share"] == pytest.approx(dis["share"])
+    doc = json.loads(res.files["result.json"].read_text())
+    assert doc["events"]["disengaged"]["events"] == dis["events"]
+    assert "disengaged (overrun / out of contact)" in res.files["report.html"].read_text()
