@@ -59,6 +59,26 @@ def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
     return out, int(ok.size - (b - a))
 
 
+#: simplest first: on (near) ties of BIC the simpler model is preferred
+SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
+#: BIC differences below this are not evidence for the more complex model (Kass & Raftery)
+BIC_TIE = 2.0
+
+
+def select_model(outs: Mapping[str, EstimatorOutput]) -> str:
+    """The model with the lowest BIC, unless a simpler one is within :data:`BIC_TIE`.
+
+    An element that never acts in the record (an overrun clutch that never overruns) fits
+    exactly as well as the plain shaft without adding parameters; the tie rule then keeps
+    the plain shaft instead of claiming an element the data do not show.
+    """
+    best = min(outs, key=lambda m: outs[m].bic)
+    for m in SIMPLICITY:
+        if m in outs and outs[m].bic <= outs[best].bic + BIC_TIE:
+            return m
+    return best
+
+
 def fitted_driveline(params: Mapping[str, float], model: str, i1: float, i2: float,
                      speed: float | None = None) -> Driveline:
     """The two-inertia driveline of fitted parameters (referred values, SI)."""
@@ -185,7 +205,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                 f"{c['model']}: {c['message']}" for c in cands))
         best = min(outs, key=lambda m: outs[m].bic)
     else:
-        best = min(ok, key=lambda m: ok[m].bic)
+        best = select_model(ok)
     out = outs[best]
     if estimator == "auto" and "load_torque" in table.columns:
         start = {k: p.value for k, p in out.params.items()}
