@@ -365,9 +365,10 @@ def _shaft(raw: object, j: int, source: str) -> Shaft:
             else:
                 elements.append(e)
     kinds = {type(e) for e in elements}
-    if Backlash in kinds and (FreePlay in kinds or Overrun in kinds):
-        raise t.error("backlash cannot be combined with freeplay or overrun in one shaft "
-                      "(put them in different shafts)", "backlash")
+    if Backlash in kinds and FreePlay in kinds:
+        raise t.error("backlash cannot be combined with freeplay in one shaft (a dead band "
+                      "and a one-sided gap: give one of them; backlash + overrun is allowed)",
+                      "backlash")
     if hooke is not None:
         if elements:
             raise t.error("a shaft with a Hooke's joint carries linear segments only; put "

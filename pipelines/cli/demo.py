@@ -1,60 +1,78 @@
-"""``ptoid demo``: the Table 1 driveline with backlash and with an overrun clutch,
-simulated and summarised (the quick-start job)."""
+"""``ptoid demo`` (the README's ``make demo``): the whole chain on the Table 1 driveline.
+
+Simulates the Table 1 tractor and 2.2 m mower with backlash and an overrun clutch into a BLF
+with the shipped DBC (sensor noise, quantisation, jitter, dropped frames), ingests it, fits,
+counts the torque cycles and writes the report to ``./ptoid-demo/``; prints the key numbers,
+the truth beside the fit, and the report's path.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import time
+from pathlib import Path
 from typing import Any
 
-import numpy as np
+from pipelines.report import make_report
+from pipelines.synthetic.recording import make_recording
+from pipelines.synthetic.writers import write_recording
+from sim.config import config_from_dict
 
-from sim import paper
-from sim.elements import Backlash, Overrun
-from sim.excitation import Constant, Excitation, Harmonic
-from sim.frequency import stepped_sine
-from sim.modal import modal_analysis
-from sim.simulate import simulate
+#: the demo driveline: Table 1 (own values and ratios, 540 rev/min) with 0.02 rad of
+#: backlash in series with an overrun clutch; governed engine torque and a fluctuating load
+DEMO = {
+    "name": "demo-table1-backlash-overrun",
+    "description": "Crolla (1978) Table 1 with backlash (γ0 = 0.02 rad) and an overrun clutch",
+    "speed_rpm": 540.0, "drive": "tractor", "measured_shaft": "pto",
+    "inertia": [{"name": "tractor", "inertia": 1.1, "ratio": 3.52},
+                {"name": "mower", "inertia": 11.0, "ratio": 1.76}],
+    "shaft": [{"name": "pto", "segments": [{"k": 8000.0, "c": 80.0}, {"k": 8400.0, "c": 80.0}],
+               "backlash": {"gap": 0.02}, "overrun": {"pitch": "inf"}}],
+    "excitation": [
+        {"type": "constant", "role": "drive", "target": "tractor", "torque": 200.0},
+        {"type": "harmonic", "role": "load", "target": "mower", "mean": 200.0,
+         "amplitude": 200.0, "frequency": 2.9},
+        {"type": "random", "role": "load", "target": "mower", "mean": 0.0, "rms": 60.0,
+         "f_lo": 0.5, "f_hi": 15.0, "seed": 7},
+    ],
+}
 
 
 def register(subparsers: Any) -> None:
     """Add the ``demo`` sub-command."""
-    p = subparsers.add_parser("demo", help="Table 1 with backlash and overrun, summarised")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time, s (30)")
+    p = subparsers.add_parser("demo", help="the whole chain on Table 1 with backlash and "
+                              "overrun: simulate → BLF → ingest → fit → count → report")
+    p.add_argument("--duration", type=float, default=20.0, help="recording length, s (20)")
+    p.add_argument("--out", default="ptoid-demo", help="output folder (./ptoid-demo)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate and summarise the demo cases."""
-    base = paper.table1()
-    m = modal_analysis(base)
-    i1, i2 = base.inertia_vector
-    s = base.shafts[0]
+    """Run the demo and print the key numbers."""
+    t0 = time.perf_counter()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = config_from_dict(DEMO, source="ptoid demo")
+    d = cfg.driveline
+    i1, i2 = d.inertia_vector
+    s = d.shafts[0]
+    fn = math.sqrt(s.k * (i1 + i2) / (i1 * i2)) / (2 * math.pi)
     print("Crolla (1978) Table 1: medium-power tractor + 2.2 m twin-drum mower, 540 rev/min")
-    print(f"  referred: I1 = {i1:.2f} kg·m², I2 = {i2:.2f} kg·m², k = {s.k:.0f} N·m/rad, "
-          f"c = {s.c:.0f} N·m·s/rad")
-    print(f"  natural frequency {m.natural_frequencies[0]:.3f} Hz, damping ratio "
-          f"{m.damping_ratios[0]:.3f}")
-    fn = float(m.natural_frequencies[0])
-    cases = [
-        ("linear", base, 500.0),
-        ("backlash γ0 = 0.05 rad", paper.table1(elements=(Backlash(0.05),)), 100.0),
-        ("overrun clutch", paper.table1(elements=(Overrun(),)), 100.0),
-    ]
-    amp = 250.0
-    freqs = np.geomspace(0.5, 10.0, 60)
-    print(f"\nload T0 + {amp:g}·cos(2π·{0.8 * fn:.2f} Hz·t), engine torque T0; "
-          f"{args.duration:g} s simulated; then a 60-frequency stepped sine")
-    print(f"  {'case':<24s}{'T0':>6s}{'torque min':>12s}{'max':>9s}{'disengaged':>12s}"
-          f"{'resonance':>11s}{'peak φ′':>9s}")
-    for name, d, t0 in cases:
-        exc: list[Excitation] = [Constant(t0, "drive"), Harmonic(t0, amp, 0.8 * fn)]
-        r = simulate(d, exc, args.duration)
-        tq = r.frame.torque.to_numpy()
-        dis = float(np.mean(r.frame["engaged_pto"].to_numpy() == 0.0))
-        sw = stepped_sine(d, freqs, t0, amp, direction="up")
-        fp, vp = sw.peak("up", "twist_rate_amp")
-        print(f"  {name:<24s}{t0:6.0f}{tq.min():12.1f}{tq.max():9.1f}{dis:11.1%}"
-              f"{fp:9.2f} Hz{vp:8.3f}")
-    print("\nbacklash raises the speed variation and lowers the resonance; the overrun clutch "
-          "at low mean torque lowers it further (Crolla 1978, Figs. 5 and 8).")
-    return 0
+    print(f"  truth (referred): I1 = {i1:.2f} kg·m², I2 = {i2:.2f} kg·m², k = {s.k:.0f} "
+          f"N·m/rad, c = {s.c:.0f} N·m·s/rad, backlash γ0 = 0.02 rad + overrun clutch; "
+          f"f_n = {fn:.3f} Hz")
+    rec = make_recording(cfg, args.duration, seed=1, name="demo")
+    blf = out / "demo.blf"
+    write_recording(rec, blf)
+    print(f"  simulated {args.duration:g} s and wrote {blf} ({blf.stat().st_size / 1e3:.0f} kB, "
+          f"{len(rec.frames()):,} CAN frames through data/dbc/ptoid_synthetic.dbc)")
+    res = make_report(blf, Path(str(blf) + ".signals.toml"), out / "report", driveline=d)
+    print(res.key_numbers())
+    if res.fit is not None and "k" in res.fit.parameters:
+        k_fit = res.fit.value("k")
+        print(f"  fitted k is {100 * (k_fit / s.k - 1):+.2f} % from the truth; backlash in "
+              "series with an overrun clutch is seen as the clutch's engagement (the BLF "
+              "carries speeds, not absolute angles, so the play's position is an offset)")
+    print(f"done in {time.perf_counter() - t0:.1f} s; open {res.files['report.html']}")
+    return 0 if res.ok else 1

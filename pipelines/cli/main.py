@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
 
 from sim.errors import PtoidError
@@ -55,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ptoid`` with the given arguments and return the exit code."""
+    # lmfit warns when a covariance diagonal is negative; the result then says "stderr not
+    # estimated", which is what a user needs, not the warning's traceback line
+    warnings.filterwarnings("ignore", category=RuntimeWarning, module="lmfit")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

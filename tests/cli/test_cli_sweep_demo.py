@@ -41,9 +41,13 @@ def test_sweep_bad_input_is_one_line(argv, capsys) -> None:  # type: ignore[no-u
     assert err.startswith("ptoid sweep: error:") and "Traceback" not in err
 
 
-def test_demo_summarises_the_three_cases(capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["demo", "--duration", "5"]) == 0
-    out = capsys.readouterr().out
-    assert "I1 = 13.63" in out and "k = 4098" in out and "3.265 Hz" in out
-    for case in ("linear", "backlash", "overrun clutch"):
-        assert case in out
+def test_demo_runs_the_whole_chain(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "demo"
+    assert main(["demo", "--duration", "6", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "I1 = 13.63" in text and "k = 4098" in text
+    assert (out / "demo.blf").stat().st_size > 10_000
+    assert (out / "report" / "report.html").exists() and (out / "report" / "result.json").exists()
+    # the fitted stiffness is printed with its deviation from the truth: within 2 %
+    line = next(ln for ln in text.splitlines() if "fitted k is" in ln)
+    assert abs(float(line.split("fitted k is")[1].split("%")[0])) < 2.0
