@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ident.laws import engagement_memory
 from ident.twist import TwistRecord
 
 
@@ -43,11 +44,25 @@ def noise_scale(x: np.ndarray) -> float:
     return 1.4826 * mad / np.sqrt(6.0)
 
 
+def normal_lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares ``a·x ≈ b`` for a tall ``a`` through the column-scaled normal equations.
+
+    ``aᵀa`` is one matrix product (fast for millions of rows), where LAPACK's tall QR/SVD
+    solvers are slow, especially with threaded BLAS on a busy machine; the column scaling
+    keeps the conditioning of the few-column systems met here.
+    """
+    s = np.sqrt(np.einsum("ij,ij->j", a, a))
+    s[s == 0] = 1.0
+    an = a / s
+    x = np.linalg.lstsq(an.T @ an, an.T @ b, rcond=None)[0]
+    return x / s
+
+
 def trimmed_lstsq(a: np.ndarray, b: np.ndarray, n_iter: int = 2,
                   cut: float = 4.0) -> np.ndarray:
     """Least squares ``a·x ≈ b`` with outliers beyond ``cut`` robust SDs trimmed and refit."""
     keep = np.ones(b.size, dtype=bool)
-    x = np.linalg.lstsq(a, b, rcond=None)[0]
+    x = normal_lstsq(a, b)
     for _ in range(n_iter):
         r = b - a @ x
         s = 1.4826 * float(np.median(np.abs(r[keep]))) + 1e-300
@@ -55,13 +70,30 @@ def trimmed_lstsq(a: np.ndarray, b: np.ndarray, n_iter: int = 2,
         if new.sum() < a.shape[1] + 2 or np.array_equal(new, keep):
             break
         keep = new
-        x = np.linalg.lstsq(a[keep], b[keep], rcond=None)[0]
+        x = normal_lstsq(a[keep], b[keep])
     return x
+
+
+def engaged_intervals(torque: np.ndarray, threshold: float, min_gap: int = 5) -> np.ndarray:
+    """Label of the engaged interval of every sample (−1 where disengaged).
+
+    Engaged: ``T > threshold``; disengaged runs shorter than ``min_gap`` samples (noise
+    dips) do not split an interval.
+    """
+    m = torque > threshold
+    lab = np.full(torque.size, -1, dtype=np.int64)
+    idx = np.flatnonzero(m)
+    if idx.size == 0:
+        return lab
+    new = np.concatenate(([True], np.diff(idx) > min_gap))
+    lab[idx] = np.cumsum(new) - 1
+    return lab
 
 
 def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarray,
                vary_offset: bool, drift: float, vary_drift: bool,
-               gap_known: float | None = None) -> dict[str, float | np.ndarray]:
+               gap_known: float | None = None, vary_scale: bool = False,
+               pitch: float = np.inf) -> dict[str, float | np.ndarray]:
     """Start values of ``k``, ``c``, the nuisance terms and the model's threshold.
 
     Parameters
@@ -80,12 +112,19 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         Current drift, rad/s (used when not varied).
     gap_known : float, optional
         Value of the threshold parameter held fixed by the caller, rad.
+    vary_scale : bool
+        Whether the speed-sensor scale term (``rec.scale_basis``) is estimated.
+    pitch : float
+        Overrun clutch pitch, rad: with a finite pitch the engagement moves after overruns,
+        so every engaged interval gets its own intercept; with a sprag (``pitch = 0``) the
+        free play and the offset then follow from the intercepts (each re-engagement lies
+        the free play above the lowest twist reached before it).
 
     Returns
     -------
     dict
-        ``k``, ``c``, ``offsets`` (array), ``drift``, and ``gap`` (γ0 for backlash and free
-        play, else 0), ``k1`` for hardening.
+        ``k``, ``c``, ``offsets`` (array), ``drift``, ``scale``, and ``gap`` (γ0 for backlash
+        and free play, else 0), ``k1`` for hardening.
     """
     tq, y0, yd, t, seg = rec.torque, rec.twist, rec.twist_rate, rec.time, rec.segment
     nseg = rec.n_segments
@@ -103,14 +142,25 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     cols = [ym, yd[m]]
     if vary_drift:
         cols.append(t[m])
-    if vary_offset:
+    basis = rec.scale_basis if vary_scale else None
+    if basis is not None:
+        cols.append(basis[m])
+    memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
+    lab = engaged_intervals(tq, threshold) if memory else None
+    n_iv = 0
+    if lab is not None:
+        # one intercept per engaged interval (the engagement moves after overruns)
+        n_iv = int(lab.max()) + 1
+        for s in range(n_iv):
+            cols.append((lab[m] == s).astype(float))
+    elif vary_offset:
         for s in range(nseg):
             cols.append((seg[m] == s).astype(float))
     gap_col = None
     if model == "backlash" and gap_known is None:
         gap_col = len(cols)
         cols.append(np.sign(tq[m]))
-    elif model == "freeplay-overrun" and gap_known is None and not vary_offset:
+    elif model == "freeplay-overrun" and gap_known is None and not vary_offset and not memory:
         gap_col = len(cols)
         cols.append(np.ones(int(m.sum())))
     rhs = tq[m].copy()
@@ -127,17 +177,39 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     if vary_drift:
         d = float(x[j]) / k
         j += 1
+    e = 0.0
+    if basis is not None:
+        e = float(x[j]) / k
+        j += 1
     off = offsets.astype(float).copy()
-    if vary_offset:
+    gap = 0.0 if gap_known is None else gap_known
+    if lab is not None:
+        # engagement twist of every interval in the coordinates y_base + drift·t + scale
+        eng = -x[j:j + n_iv] / k
+        j += n_iv
+        yy = y0 + d * t + (0.0 if basis is None else e * basis)
+        if not vary_offset:
+            yy = yy + offsets[seg]
+        if pitch == 0.0 and n_iv > 1:
+            # a sprag re-engages the free play above the lowest twist before the interval
+            run_min = np.minimum.accumulate(yy)
+            starts = [int(np.flatnonzero(lab == s)[0]) for s in range(1, n_iv)]
+            g = np.median([eng[s] - run_min[a] for s, a in zip(range(1, n_iv), starts,
+                                                                 strict=True)])
+            if gap_known is None:
+                gap = max(float(g), 0.0) if model == "freeplay-overrun" else 0.0
+        if vary_offset:
+            # before the first reset the engagement lies at y = gap − offset
+            off = np.full(nseg, gap - float(eng[0]))
+    elif vary_offset:
         off = x[j:j + nseg] / k
         j += nseg
-    gap = 0.0 if gap_known is None else gap_known
     if gap_col is not None:
         gap = float(-x[gap_col] / k)
     out: dict[str, float | np.ndarray] = {"k": k, "c": c, "offsets": np.asarray(off),
-                                          "drift": d, "gap": max(gap, 0.0)}
+                                          "drift": d, "gap": max(gap, 0.0), "scale": e}
     if model == "hardening":
-        yy = y0 + off[seg] + d * t
+        yy = y0 + off[seg] + d * t + (0.0 if basis is None else e * basis)
         a2 = np.column_stack([yy, 0.5 * yy * np.abs(yy), yd])
         x2 = trimmed_lstsq(a2, tq)
         out.update(k=float(x2[0]), k1=float(x2[1]), c=float(x2[2]))
@@ -174,7 +246,8 @@ def _hard_fit(backlash: bool, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt:
 
 def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
                     vary_gap: bool, offset0: float, vary_offset: bool, offsets: np.ndarray,
-                    drift: float, scale: float) -> dict[str, float]:
+                    drift: float, scale: float, twist_scale: float = 0.0,
+                    pitch: float = np.inf) -> dict[str, float]:
     """Coarse-then-fine grid over (γ0, offset of segment 0) with k, c solved linearly.
 
     Parameters
@@ -193,6 +266,11 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
         Drift, rad/s.
     scale : float
         Twist scale for the offset grid when γ0 is small, rad.
+    twist_scale : float
+        Speed-sensor scale term (coefficient of ``rec.scale_basis``).
+    pitch : float
+        Overrun clutch pitch, rad (finite: the engagement memory is tracked on the
+        subsample for every offset, :func:`ident.laws.engagement_memory`).
 
     Returns
     -------
@@ -204,14 +282,21 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
     seg = rec.segment[idx]
     tt = float(tq @ tq)
     base = rec.twist[idx] + drift * rec.time[idx] + offsets[seg]
+    if rec.scale_basis is not None and twist_scale != 0.0:
+        base = base + twist_scale * rec.scale_basis[idx]
+    if rec.scale_rate is not None and twist_scale != 0.0:
+        yd = yd + twist_scale * rec.scale_rate[idx]
+    memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
     is0 = seg == 0
     width = max(gap0, scale)
     best = {"gap": gap0, "offset": offset0, "k": 0.0, "c": 0.0, "sse": np.inf}
 
     def run(gaps: np.ndarray, offs: np.ndarray) -> None:
-        for g in gaps:
-            for o in offs:
-                u = base + np.where(is0, o - offsets[0], 0.0)
+        for o in offs:
+            u = base + np.where(is0, o - offsets[0], 0.0)
+            if memory:
+                u = u - engagement_memory(u, pitch)
+            for g in gaps:
                 k, c, sse = _hard_fit(model == "backlash", u, yd, tq, tt, float(g))
                 if k > 0 and sse < best["sse"]:
                     best.update(gap=float(g), offset=float(o), k=k, c=c, sse=sse)

@@ -3,33 +3,63 @@
 The measured torque is compared sample by sample with the torque law of a candidate model
 (:mod:`ident.laws`) evaluated on the reconstructed twist (:mod:`ident.twist`)::
 
-    r_i = (T_i − T_model(y_base,i + twist_offset + twist_drift·t_i, ẏ_i; θ)) / σ_T
+    r_i = (T_i − T_model(y_i, ẏ_i; θ)) / σ_T,
+    y_i = y_base,i + twist_offset + twist_drift·t_i + twist_scale·b_i
 
-with σ_T the torque noise SD estimated from the record. No simulation is needed and the
-load need not be measured, so it works on field data.
+with σ_T the torque noise SD estimated from the record and ``b`` the speed-sensor scale basis
+``∫(ω_in − ω̄_in)dt`` (:class:`ident.twist.TwistRecord`; with angles ``twist_offset``,
+``twist_drift`` and ``twist_scale`` are fixed at 0). No simulation is needed and the load
+need not be measured, so it works on field data.
 
 Strategy (thresholds make finite-difference Jacobians stall, so the fit never starts cold):
 
 1. **Start values from the data** (:func:`ident.char_start.data_start`): a trimmed linear
-   regression in the loaded region gives k, c, the offset, the drift and the dead band.
-   Values given by the caller in ``params`` are used as start values instead.
+   regression in the loaded region gives k, c, the offset, the drift, the scale term and the
+   dead band. Values given by the caller in ``params`` are used as start values instead.
 2. **Global stage** (:func:`ident.char_start.grid_thresholds`): a coarse then fine grid over
    the 1-2 threshold parameters (γ0, the twist offset that places the engagement), with k and
    c solved linearly at every point, on a subsample.
 3. **Annealing**: smoothed laws with widths ε = 0.3, 0.1, 0.03 of the twist scale, each
-   fitted by lmfit on the subsample, then
-4. **Polish**: the hard law on all samples with lmfit (``method``, default
-   ``"least_squares"``). The standard errors and the covariance are lmfit's, from the
-   Jacobian of the hard-law residual at the solution (scaled by the reduced χ²). The
-   physical laws are continuous in every parameter, so the Jacobian exists almost
-   everywhere there; the equation-error residuals are taken as independent, which is
-   optimistic when the model error is coloured (see ``extra["residual_lag1"]``).
+   fitted by lmfit on a subsample, then
+4. **Polish**: the hard law with lmfit (``method``, default ``"least_squares"``) on at most
+   ``POLISH_SAMPLES`` samples, then Gauss-Newton steps on all samples with a central-
+   difference Jacobian (one residual evaluation per column and side: cheap even for 600 000
+   samples), which also gives the covariance. The physical laws are continuous in every
+   parameter, so the Jacobian exists almost everywhere.
+5. **Covariance**: ``σ²·(JᵀJ)⁻¹`` with the residual variance, and — because equation-error
+   residuals are coloured (the twist of integrated speeds carries the speed noise as a random
+   walk; resampled CAN speeds are held between frames) — a batch-means (HAC) sandwich
+   estimate over blocks a few correlation times long; the larger of the two standard errors
+   is reported (``extra["se_inflation"]``).
+
+Overrun clutch (``overrun``, ``freeplay-overrun``) with tooth pitch ``p``
+(:func:`ident.laws.engagement_memory`): the engagement angle is tracked along the modelled
+twist as the simulator does — ``p = ∞`` never moves (the paper's memory), a sprag (``p = 0``)
+re-engages where the overrunning stopped, a ratchet moves in whole teeth. ``p`` is taken from
+``params["pitch"]`` (or the ``pitch`` argument); if unknown, ``∞`` and ``0`` are both fitted
+and the one with the lower BIC is kept (``extra["pitch_candidates"]``).
+
+Identifiability with a speed-integrated twist (no angles), stated and enforced:
+
+* ``k``, ``c``, ``twist_drift``, ``twist_scale``, the backlash γ0 (both flanks are seen when
+  the torque reverses) and the slip torque are identifiable.
+* free play + overrun with ``p = ∞`` or a finite pitch: the free play and the twist offset
+  enter only as ``twist_offset − freeplay`` (a ratchet adds only the timing of whole-tooth
+  moves): the free play is reported unidentifiable (NaN) with the engagement twist in
+  ``extra["engagement_twist"]``; record the angles or fix ``twist_offset``.
+* free play + a sprag (``p = 0``): every overrun resets the engagement to the lowest twist
+  reached, and the next engagement comes the free play above it, independently of the offset
+  — the free play is identifiable once at least one overrun reset happened (else reported
+  unidentifiable); the offset only from the samples before the first reset.
 
 Slip clutch: the accumulated slip shifts the twist after each slip event; the events are
 detected where the torque sits on its plateau while the twist runs on
-(:mod:`ident.slip_segments`), each stuck segment gets its own twist offset, and the offsets
-are solved in closed form inside the residual (variable projection), so lmfit varies only
-``k``, ``c``, ``slip_torque`` and ``twist_drift``. ``twist_offset`` is the first segment's.
+(:mod:`ident.slip_segments`), each stuck segment gets its own twist offset, solved in closed
+form inside the residual (variable projection), and the law is the physical one given the
+detected state (:func:`ident.laws.slip_stick_law`): stuck ``k·z + c·ẏ`` up to the breakaway
+torque (no clipping), slipping ``±T_s``. ``breakaway_torque`` is the mean stuck torque at the
+slip onsets when it lies significantly above the plateau, else it is tied to ``slip_torque``
+(``expr``); ``twist_offset`` is the first segment's.
 
 Unidentifiable structure is reported, never guessed: ``success=False`` with a message that
 says why, and the unidentifiable parameter's value set to NaN (``extra["unidentifiable"]``).
@@ -45,21 +75,31 @@ import lmfit
 import numpy as np
 import pandas as pd
 
-from ident.char_start import data_start, grid_thresholds, noise_scale
-from ident.laws import torque_law
+from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
+from ident.laws import engagement_memory, slip_stick_law, torque_law
 from ident.params import MODELS, EstimatorOutput, IdentificationError
-from ident.slip_segments import detect_slip, segment_offsets
+from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
 
 #: smoothing widths of the annealing stages, as fractions of the twist scale
 ANNEAL = (0.3, 0.1, 0.03)
-#: samples used by the global stage and by the annealing (the polish uses all)
+#: samples used by the global stage, the annealing and the lmfit polish (the Gauss-Newton
+#: steps and the covariance use all)
 GRID_SAMPLES = 10_000
-ANNEAL_SAMPLES = 20_000
+ANNEAL_SAMPLES = 10_000
+POLISH_SAMPLES = 40_000
+#: prior SD of the relative speed-sensor scale mismatch ``twist_scale`` (a weak Gaussian
+#: prior centred on 0, one pseudo-residual): under a narrow-band excitation the scale basis
+#: follows the twist itself and trades off against ``k``; the prior keeps that trade-off
+#: within what a speed sensor's scale error can be, and its uncertainty goes into the
+#: intervals of ``k``.
+SCALE_PRIOR = 0.005
+#: the models with an overrun clutch (they carry ``pitch``)
+OVERRUN_MODELS = ("overrun", "freeplay-overrun")
 
 
-def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool = False
-                       ) -> lmfit.Parameters:
+def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool = False,
+                       scale_basis: bool = False) -> lmfit.Parameters:
     """The lmfit Parameters of a model, with physical names, bounds and placeholders.
 
     Parameters
@@ -69,7 +109,10 @@ def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool 
     n_segments : int
         Finite segments of the record; segments after the first get ``twist_offset_<i>``.
     twist_from_angles : bool
-        The twist comes from the angles: ``twist_offset`` and ``twist_drift`` are fixed at 0.
+        The twist comes from the angles: ``twist_offset``, ``twist_drift`` and
+        ``twist_scale`` are fixed at 0.
+    scale_basis : bool
+        The record carries a speed-sensor scale basis: ``twist_scale`` is varied.
     """
     p = lmfit.Parameters()
     p.add("k", value=1.0, min=0.0)
@@ -80,28 +123,41 @@ def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool 
         p.add("freeplay", value=0.0, min=0.0)
     if model == "slip":
         p.add("slip_torque", value=1.0, min=0.0)
+        p.add("breakaway_torque", value=1.0, min=0.0, vary=False)
     if model == "hardening":
-        p.add("k1", value=0.0)
-    p.add("overrun", value=1.0 if model in ("overrun", "freeplay-overrun") else 0.0,
-          vary=False)
+        # a hardening spring: softening is not in the model set, so k1 ≥ 0 (on linear data
+        # k1 sits at its bound and the linear model wins by BIC)
+        p.add("k1", value=0.0, min=0.0)
+    p.add("overrun", value=1.0 if model in OVERRUN_MODELS else 0.0, vary=False)
+    if model in OVERRUN_MODELS:
+        p.add("pitch", value=math.inf, min=0.0, vary=False)
     p.add("twist_offset", value=0.0, vary=not twist_from_angles)
     p.add("twist_drift", value=0.0, vary=not twist_from_angles)
+    p.add("twist_scale", value=0.0, vary=scale_basis and not twist_from_angles)
     for i in range(1, n_segments):
         p.add(f"twist_offset_{i}", value=0.0, vary=not twist_from_angles)
     return p
 
 
 def _merge(p: lmfit.Parameters, user: lmfit.Parameters | None) -> set[str]:
-    """Copy the caller's values, bounds, vary flags and expressions; return the names given."""
+    """Copy the caller's values, bounds, vary flags and expressions; return the names given.
+
+    ``pitch`` is ignored by models without an overrun clutch (so that one ``params`` can
+    serve every candidate of ``model="auto"``)."""
     given: set[str] = set()
     if user is None:
         return given
     for name, up in user.items():
+        if name == "pitch" and name not in p:
+            continue
         if name not in p:
             raise IdentificationError(f"parameter {name!r} is not part of this model; "
                                       f"expected one of {', '.join(p)}")
         q = p[name]
-        q.set(value=up.value, vary=up.vary, min=up.min, max=up.max, expr=up.expr)
+        if name == "pitch":
+            q.set(value=up.value, vary=False)
+        else:
+            q.set(value=up.value, vary=up.vary, min=up.min, max=up.max, expr=up.expr)
         given.add(name)
     return given
 
@@ -116,9 +172,8 @@ class _Problem:
     """Residual of one model on (a subsample of) a record."""
 
     def __init__(self, model: str, rec: TwistRecord, sigma: float, idx: np.ndarray | None,
-                 slip: Any = None):
+                 slip: SlipSegmentation | None = None, pitch: float = math.inf):
         self.model = model
-        self.rec = rec
         self.sigma = sigma
         sl = slice(None) if idx is None else idx
         self.t = rec.time[sl]
@@ -126,40 +181,79 @@ class _Problem:
         self.yd = rec.twist_rate[sl]
         self.tq = rec.torque[sl]
         self.seg = rec.segment[sl]
+        self.b = None if rec.scale_basis is None else rec.scale_basis[sl]
+        self.bd = None if rec.scale_rate is None else rec.scale_rate[sl]
         self.n_seg = rec.n_segments
         self.eps = 0.0
         self.slip = slip
+        self.pitch = pitch
+        self.memory = model in OVERRUN_MODELS and np.isfinite(pitch)
         self.out = np.empty_like(self.tq)
+        self.mem = np.zeros_like(self.tq)
+        #: Gaussian priors (name → (mean, SD)) appended to the residual as pseudo-residuals
+        self.prior: dict[str, tuple[float, float]] = {}
         if slip is not None:
             self.sseg = slip.segment[sl]
             self.stuck = ~slip.slipping[sl]
+            self.sign = slip.sign[sl]
             self.n_sseg = int(slip.segment.max()) + 1
 
+    def twist(self, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Modelled twist (without the segment offsets) and its rate."""
+        d = v["twist_drift"]
+        e = v.get("twist_scale", 0.0)
+        y = self.y0 + d * self.t
+        yd = self.yd + d
+        if e != 0.0 and self.b is not None and self.bd is not None:
+            y = y + e * self.b
+            yd = yd + e * self.bd
+        return y, yd
+
     def slip_offsets(self, v: dict[str, float]) -> np.ndarray:
-        sub = TwistRecord(self.t, self.tq, self.y0, self.yd, self.sseg, "", 1.0)
-        return segment_offsets(sub, self.sseg, self.stuck, v["k"], v["c"], v["twist_drift"],
+        y, yd = self.twist(v)
+        return segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
                                self.n_sseg)
 
-    def predict(self, p: lmfit.Parameters) -> np.ndarray:
+    def stuck_torque(self, p: lmfit.Parameters) -> np.ndarray:
+        """The stuck law ``k·(y − s) + c·ẏ`` on every sample (slip model)."""
         v = p.valuesdict()
+        y, yd = self.twist(v)
+        off = segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
+                              self.n_sseg)
+        return v["k"] * (y + off[self.sseg]) + v["c"] * yd
+
+    def predict(self, p: lmfit.Parameters | dict[str, float]) -> np.ndarray:
+        v = p.valuesdict() if isinstance(p, lmfit.Parameters) else p
+        y, yd = self.twist(v)
         if self.model == "slip":
-            off = self.slip_offsets(v)
-            y = self.y0 + off[self.sseg] + v["twist_drift"] * self.t
-        else:
-            y = self.y0 + _offsets(v, self.n_seg)[self.seg] + v["twist_drift"] * self.t
-        yd = self.yd + v["twist_drift"]  # the rate of the modelled twist
+            off = segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
+                                  self.n_sseg)
+            return slip_stick_law(y + off[self.sseg], yd, self.sign, k=v["k"], c=v["c"],
+                                  slip_torque=v["slip_torque"], out=self.out)
+        y = y + _offsets(v, self.n_seg)[self.seg]
+        if self.memory:
+            y = y - engagement_memory(y, self.pitch, out=self.mem)
         return torque_law(self.model, y, yd, k=v["k"], c=v["c"],
                           backlash=v.get("backlash", 0.0), freeplay=v.get("freeplay", 0.0),
                           k1=v.get("k1", 0.0), slip_torque=v.get("slip_torque", math.inf),
                           eps=self.eps, out=self.out)
 
-    def residual(self, p: lmfit.Parameters) -> np.ndarray:
-        return (self.tq - self.predict(p)) / self.sigma
+    def residual(self, p: lmfit.Parameters | dict[str, float]) -> np.ndarray:
+        r = (self.tq - self.predict(p)) / self.sigma
+        if not self.prior:
+            return r
+        # in units of the data residual's RMS: the data carry weight 1/s² (s² the residual
+        # variance, ≫ 1 when the model error dominates the noise), and so must the prior,
+        # or it would be negligible against a misfit (objective ≈ Σr²·(1 + z²/n))
+        v = p.valuesdict() if isinstance(p, lmfit.Parameters) else p
+        rms = float(np.sqrt(r @ r / max(r.size, 1)))
+        return np.concatenate((r, [rms * (v[n] - m) / sd for n, (m, sd) in self.prior.items()]))
 
 
 def _data_value(pname: str, start: dict[str, Any], q: lmfit.Parameter) -> float:
     """The data-based start value of a parameter (the current value if there is none)."""
-    key = {"twist_drift": "drift", "backlash": "gap", "freeplay": "gap"}.get(pname, pname)
+    key = {"twist_drift": "drift", "twist_scale": "scale", "backlash": "gap",
+           "freeplay": "gap"}.get(pname, pname)
     if pname.startswith("twist_offset"):
         offs = np.asarray(start.get("offsets", []))
         i = 0 if pname == "twist_offset" else int(pname.rsplit("_", 1)[1])
@@ -184,9 +278,10 @@ def _check_signals(rec: TwistRecord, sigma: float, name: str) -> None:
             "not change relative to each other)")
 
 
-def _subsample(n: int, m: int) -> np.ndarray:
+def _subsample(n: int, m: int) -> np.ndarray | None:
+    """Evenly spaced indices of about ``m`` of ``n`` samples (``None``: all of them)."""
     step = max(1, n // m)
-    return np.arange(0, n, step)
+    return None if step == 1 else np.arange(0, n, step)
 
 
 def _minimize(prob: _Problem, p: lmfit.Parameters, method: str, max_nfev: int | None
@@ -197,14 +292,146 @@ def _minimize(prob: _Problem, p: lmfit.Parameters, method: str, max_nfev: int | 
         kws["max_nfev"] = max_nfev
     if method == "least_squares":
         kws["x_scale"] = "jac"
+        kws["tr_solver"] = "lsmr"
     return mini.minimize(method=method, **kws)
+
+
+def _jacobian(prob: _Problem, v: dict[str, float], names: list[str], p: lmfit.Parameters,
+              r0: np.ndarray) -> np.ndarray:
+    """Central-difference Jacobian of the residual (one-sided at a bound)."""
+    jac = np.empty((r0.size, len(names)))
+    for j, n in enumerate(names):
+        x = v[n]
+        h = 1e-6 * max(abs(x), _SCALES.get(n, 1e-6))
+        lo, hi = p[n].min, p[n].max
+        w = dict(v)
+        if x + h <= hi and x - h >= lo:
+            w[n] = x + h
+            rp = prob.residual(w).copy()
+            w[n] = x - h
+            rm = prob.residual(w)
+            jac[:, j] = (rp - rm) / (2 * h)
+        elif x + h <= hi:
+            w[n] = x + h
+            jac[:, j] = (prob.residual(w) - r0) / h
+        else:
+            w[n] = x - h
+            jac[:, j] = (r0 - prob.residual(w)) / h
+    return jac
+
+
+#: absolute scales of the finite-difference steps (relative steps fail near zero)
+_SCALES = {"k": 1.0, "c": 1e-2, "backlash": 1e-4, "freeplay": 1e-4, "slip_torque": 1e-2,
+           "k1": 1.0, "twist_offset": 1e-4, "twist_drift": 1e-6, "twist_scale": 1e-6}
+
+
+def _acf_time(r: np.ndarray) -> float:
+    """Integrated autocorrelation time of a residual, samples (1 for white noise)."""
+    n = r.size
+    rr = r - r.mean()
+    den = float(rr @ rr)
+    if den <= 0 or n <= 50:
+        return 1.0
+    lags = min(200, n // 10)
+    acf = np.array([float(rr[:-k] @ rr[k:]) / den for k in range(1, lags + 1)])
+    cut = np.flatnonzero(acf < 0.05)
+    m = int(cut[0]) if cut.size else lags
+    return max(1.0 + 2.0 * float(np.sum(acf[:m])), 1.0)
+
+
+def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
+                prior: dict[str, tuple[float, float]] | None = None
+                ) -> tuple[np.ndarray | None, dict[str, Any]]:
+    """Covariance of the varied parameters from the Jacobian at the solution.
+
+    Data rows (the first ``n_data``) are scaled by the residual variance s²; each Gaussian
+    prior adds its information ``1/SD²`` (``P``). The classical ``A⁻¹``
+    (``A = J_dᵀJ_d/s² + P``) is compared with a batch-means sandwich
+    ``A⁻¹·(Σ_b g_b g_bᵀ/s⁴ + P)·A⁻¹`` over blocks of ~4 integrated
+    correlation times of the residual, ``g_b = Σ_{i∈b} J_i r_i``; each standard error is the
+    larger of the two (coloured equation-error residuals make the classical one optimistic).
+    """
+    m = len(names)
+    jd, rd = jac[:n_data], r[:n_data]
+    if not m or n_data <= m:
+        return None, {}
+    s2 = float(rd @ rd) / (n_data - m)
+    if s2 <= 0:
+        return None, {}
+    info_p = np.zeros((m, m))
+    for j, nm in enumerate(names):
+        if prior and nm in prior:
+            info_p[j, j] = 1.0 / prior[nm][1] ** 2
+    a = jd.T @ jd / s2 + info_p
+    try:
+        inv = np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        return None, {}
+    if not (np.all(np.isfinite(inv)) and np.all(np.diag(inv) > 0)):
+        return None, {}
+    tau = _acf_time(rd)
+    blk = int(np.clip(round(4.0 * tau), 1, max(n_data // 20, 1)))
+    nb = n_data // blk
+    fac = np.ones(m)
+    if nb >= 5:
+        g = (jd[:nb * blk] * rd[:nb * blk, None]).reshape(nb, blk, -1).sum(axis=1)
+        hac = inv @ (g.T @ g / s2**2 + info_p) @ inv
+        fac = np.maximum(np.sqrt(np.clip(np.diag(hac), 0.0, None) / np.diag(inv)), 1.0)
+    cov = inv * np.outer(fac, fac)
+    return cov, {"hac_block": blk, "residual_acf_time": tau,
+                 "se_inflation": dict(zip(names, fac.tolist(), strict=True))}
+
+
+def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter: int = 3
+                  ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
+    """Gauss-Newton steps on all samples (bounded, step halving), covariance at the end."""
+    v = p.valuesdict()
+    r = prob.residual(v).copy()
+    cost = float(r @ r)
+    info: dict[str, Any] = {"gn_steps": 0}
+    jac = np.zeros((r.size, 0))
+    for it in range(n_iter + 1):
+        jac = _jacobian(prob, v, names, p, r)
+        if it == n_iter or not names:
+            break
+        step = normal_lstsq(jac, -r)
+        improved = False
+        lam = 1.0
+        rel = 0.0
+        for _ in range(4):
+            w = dict(v)
+            for j, n in enumerate(names):
+                w[n] = float(np.clip(v[n] + lam * step[j], p[n].min, p[n].max))
+            rw = prob.residual(w)
+            cw = float(rw @ rw)
+            if cw < cost:
+                v, r, improved = w, rw.copy(), True
+                rel = abs(cost - cw) / max(cost, 1e-300)
+                cost = cw
+                break
+            lam *= 0.5
+        if not improved:
+            break
+        info["gn_steps"] = it + 1
+        if rel < 1e-10:
+            jac = _jacobian(prob, v, names, p, r)
+            break
+    out = p.copy()
+    for n in names:
+        out[n].value = v[n]
+    cov, cinfo = _covariance(jac, r, prob.tq.size, names, prob.prior)
+    info.update(cinfo)
+    if cov is not None:
+        for j, nm in enumerate(names):
+            out[nm].stderr = float(np.sqrt(cov[j, j]))
+    return out, cov, info
 
 
 def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Parameters | None = None,
                        method: str = "least_squares", nan_policy: NanPolicy = "raise",
                        twist_source: TwistSource = "auto", lowpass: float | None = None,
-                       global_stage: bool = True, name: str = "signal table"
-                       ) -> EstimatorOutput:
+                       global_stage: bool = True, name: str = "signal table",
+                       pitch: float | None = None) -> EstimatorOutput:
     """Fit a candidate model's torque law to the measured torque, twist and twist rate.
 
     Parameters
@@ -216,9 +443,10 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         A key of :data:`ident.params.MODELS`.
     params : lmfit.Parameters, optional
         Overrides (by name: ``k`` N·m/rad, ``c`` N·m·s/rad, ``backlash``/``freeplay`` rad,
-        ``slip_torque`` N·m, ``k1`` N·m/rad², ``twist_offset`` rad, ``twist_drift`` rad/s):
-        their values become start values (or fixed values with ``vary=False``), and their
-        bounds and expressions apply.
+        ``slip_torque`` N·m, ``k1`` N·m/rad², ``twist_offset`` rad, ``twist_drift`` rad/s,
+        ``twist_scale``, ``pitch`` rad): their values become start values (or fixed values
+        with ``vary=False``), and their bounds and expressions apply. ``pitch`` (the overrun
+        clutch's tooth pitch: 0 sprag, ``inf`` no memory) is always fixed.
     method : str
         lmfit method of the annealing and polish stages (``"least_squares"``, ``"leastsq"``,
         ``"nelder"``...).
@@ -232,6 +460,9 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         Run the grid stage on the thresholds (switch off only to study the annealing).
     name : str
         Name used in messages.
+    pitch : float, optional
+        Overrun clutch pitch, rad (e.g. from the driveline file); overrides
+        ``params["pitch"]``. Unknown: ``inf`` and ``0`` are both fitted, the lower BIC kept.
 
     Returns
     -------
@@ -254,10 +485,40 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     span = float(np.ptp(rec.torque))
     sigma = max(sigma, 1e-6 * span, 1e-12)
     _check_signals(rec, sigma, name)
-    p = default_parameters(model, rec.n_segments, rec.source == "angles")
+    pitches: list[float] = [math.inf]
+    if model in OVERRUN_MODELS:
+        if pitch is not None:
+            pitches = [float(pitch)]
+        elif params is not None and "pitch" in params:
+            pitches = [float(params["pitch"].value)]
+        else:
+            pitches = [math.inf, 0.0]
+    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp) for pp in pitches]
+    out = min(outs, key=lambda o: o.bic)
+    if len(outs) > 1:
+        out.extra["pitch_candidates"] = [
+            {"pitch": o.params["pitch"].value, "bic": o.bic, "chisqr": o.chisqr,
+             "success": o.success, "message": o.message} for o in outs]
+    out.extra["times"]["total"] = _time.perf_counter() - t_start
+    return out
+
+
+def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
+             method: str, global_stage: bool, pitch: float) -> EstimatorOutput:
+    """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
+    span = float(np.ptp(rec.torque))
+    p = default_parameters(model, rec.n_segments, rec.source == "angles",
+                           rec.scale_basis is not None)
     given = _merge(p, params)
+    given.discard("pitch")
+    if "pitch" in p:
+        p["pitch"].set(value=pitch, vary=False)
     vary_off = p["twist_offset"].vary
     vary_drift = p["twist_drift"].vary
+    vary_scale = p["twist_scale"].vary and rec.scale_basis is not None
+    if not vary_scale:
+        p["twist_scale"].set(value=p["twist_scale"].value if rec.scale_basis is not None
+                             else 0.0, vary=False)
     threshold = max(5.0 * sigma, 0.02 * float(np.max(np.abs(rec.torque))))
     extra: dict[str, Any] = {"sigma_torque": sigma, "twist_source": rec.source,
                              "segments": rec.segments, "dropped": rec.dropped,
@@ -265,6 +526,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     unident: dict[str, str] = {}
     times: dict[str, float] = {}
     gap_name = {"backlash": "backlash", "freeplay-overrun": "freeplay"}.get(model)
+    n_all = rec.torque.size
 
     # ---- identifiability of the structure ---------------------------------------------------
     if model == "backlash":
@@ -275,12 +537,13 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                 "unidentifiable: the torque never reverses, so the dead band is never crossed "
                 f"({npos} samples above +{threshold:.3g} N·m, {nneg} below −{threshold:.3g} "
                 "N·m); backlash and twist_offset are not separable")
-    if model == "freeplay-overrun" and vary_off and p["freeplay"].vary:
+    if model == "freeplay-overrun" and vary_off and p["freeplay"].vary and pitch != 0.0:
         unident["freeplay"] = (
-            "unidentifiable: with a speed-integrated twist the free play and the twist "
-            "offset enter only as twist_offset − freeplay; record the angles or fix "
-            "twist_offset (the static deflection) to separate them; the engagement twist "
-            "of the integrated twist is in extra['engagement_twist']")
+            "unidentifiable: with a speed-integrated twist and an overrun clutch of pitch "
+            f"{pitch:g} rad the free play and the twist offset enter only as twist_offset − "
+            "freeplay; record the angles or fix twist_offset (the static deflection) to "
+            "separate them (a sprag, pitch 0, separates them by its resets); the engagement "
+            "twist of the integrated twist is in extra['engagement_twist']")
     for pname in unident:
         p[pname].set(value=0.0, vary=False)
 
@@ -289,14 +552,15 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     slip = None
     off0 = _offsets(p, rec.n_segments)
     if model == "slip":
-        slip, k_s, c_s, d_s, soff = detect_slip(rec, sigma, vary_drift=vary_drift,
-                                                drift=p["twist_drift"].value)
-        start: dict[str, Any] = {"k": k_s, "c": c_s, "drift": d_s, "offsets": soff,
-                                 "slip_torque": slip.level}
+        slip, k_s, c_s, d_s, e_s, soff = detect_slip(
+            rec, sigma, vary_drift=vary_drift, drift=p["twist_drift"].value,
+            vary_scale=vary_scale)
+        start: dict[str, Any] = {"k": k_s, "c": c_s, "drift": d_s, "scale": e_s,
+                                 "offsets": soff, "slip_torque": slip.level}
         for i in range(rec.n_segments):  # solved inside the residual (variable projection)
             p["twist_offset" if i == 0 else f"twist_offset_{i}"].vary = False
         extra.update(slip_events=slip.n_events, slip_share=float(slip.slipping.mean()),
-                     slip_intervals=slip.events)
+                     slip_intervals=slip.events, slipping=slip.slipping)
         if slip.n_events == 0:
             unident["slip_torque"] = (
                 "unidentifiable: the torque never sits on a plateau while the twist runs on, "
@@ -305,9 +569,11 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
             p["slip_torque"].set(value=max(np.max(np.abs(rec.torque)) * 10.0, 1.0),
                                  min=0.0, vary=False)
     else:
-        start = data_start(model, rec, threshold, off0, vary_off, p["twist_drift"].value,
+        sidx = _subsample(n_all, 200_000)
+        srec = rec if sidx is None else _sub_record(rec, sidx)
+        start = data_start(model, srec, threshold, off0, vary_off, p["twist_drift"].value,
                            vary_drift, gap_known=None if gap_name is None or p[gap_name].vary
-                           else p[gap_name].value)
+                           else p[gap_name].value, vary_scale=vary_scale, pitch=pitch)
     extra["start"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                       for k, v in start.items()}
 
@@ -321,12 +587,13 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     set_start("k", float(start["k"]))
     set_start("c", max(float(start["c"]), 0.0))
     set_start("twist_drift", float(start["drift"]))
+    set_start("twist_scale", float(start.get("scale", 0.0)))
     if model != "slip":
         offs = np.asarray(start["offsets"])
         set_start("twist_offset", float(offs[0]))
         for i in range(1, rec.n_segments):
             set_start(f"twist_offset_{i}", float(offs[i]))
-    if gap_name:
+    if gap_name and gap_name not in unident:
         set_start(gap_name, float(start["gap"]))
     if model == "hardening":
         set_start("k1", float(start.get("k1", 0.0)))
@@ -334,7 +601,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         set_start("slip_torque", float(start["slip_torque"]))
     if given & {n for n in p if p[n].vary}:
         # multi-start: the caller's start values against the data's, on the hard law
-        probe = _Problem(model, rec, sigma, _subsample(rec.torque.size, ANNEAL_SAMPLES), slip)
+        probe = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch)
         data_p = p.copy()
         for pname in given:
             if p[pname].vary:
@@ -345,20 +612,24 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
             p = data_p
     times["start"] = _time.perf_counter() - t0
 
+    prior = {"twist_scale": (0.0, SCALE_PRIOR)} if p["twist_scale"].vary else {}
+    extra["priors"] = prior
+
     # ---- global stage on the thresholds -----------------------------------------------------
     t0 = _time.perf_counter()
-    idx = _subsample(rec.torque.size, GRID_SAMPLES)
-    yscale = float(np.std(rec.twist - np.polyval(np.polyfit(rec.time, rec.twist, 1),
-                                                   rec.time)))
+    gidx = _subsample(n_all, GRID_SAMPLES)
+    idx = np.arange(n_all) if gidx is None else gidx
+    tt = rec.time[idx]
+    yscale = float(np.std(rec.twist[idx] - np.polyval(np.polyfit(tt, rec.twist[idx], 1), tt)))
     yscale = max(yscale, 1e-9)
     grid_gap = bool(gap_name and p[gap_name].vary and p[gap_name].expr is None)
-    grid_off = bool(model in ("backlash", "overrun", "freeplay-overrun") and vary_off
+    grid_off = bool(model in ("backlash",) + OVERRUN_MODELS and vary_off
                     and p["twist_offset"].expr is None)
     if global_stage and (grid_gap or grid_off):
         best = grid_thresholds(model, rec, idx, p[gap_name].value if gap_name else 0.0,
                                grid_gap, p["twist_offset"].value, grid_off,
                                _offsets(p, rec.n_segments), p["twist_drift"].value,
-                               0.2 * yscale)
+                               0.2 * yscale, p["twist_scale"].value, pitch)
         extra["grid"] = best
         if grid_gap and gap_name:
             p[gap_name].value = best["gap"]
@@ -373,8 +644,9 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     t0 = _time.perf_counter()
     nfev = 0
     schedule: list[float] = []
-    if model in ("backlash", "overrun", "freeplay-overrun"):
-        sub = _Problem(model, rec, sigma, _subsample(rec.torque.size, ANNEAL_SAMPLES), slip)
+    if model in ("backlash",) + OVERRUN_MODELS:
+        sub = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch)
+        sub.prior = prior
         gscale = max(p[gap_name].value, 0.1 * yscale) if gap_name else 0.1 * yscale
         for frac in ANNEAL:
             sub.eps = frac * gscale
@@ -385,13 +657,19 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     extra["schedule"] = schedule
     times["anneal"] = _time.perf_counter() - t0
 
-    # ---- polish: the hard law on all samples ------------------------------------------------
+    # ---- polish: the hard law (lmfit on a subsample, Gauss-Newton on all samples) ----------
     t0 = _time.perf_counter()
-    full = _Problem(model, rec, sigma, None, slip)
-    res = _minimize(full, p, method, 400)
+    psub = _Problem(model, rec, sigma, _subsample(n_all, POLISH_SAMPLES), slip, pitch)
+    psub.prior = prior
+    res = _minimize(psub, p, method, 400)
     nfev += res.nfev
     extra["nfev_polish"] = int(res.nfev)
-    p = res.params
+    full = _Problem(model, rec, sigma, None, slip, pitch)
+    var_names = [n for n in res.params if res.params[n].vary and res.params[n].expr is None]
+    full.prior = psub.prior
+    p, covar, gn = _gauss_newton(full, res.params, var_names)
+    p.update_constraints()
+    extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
     pred = full.predict(p).copy()
     resid = (full.tq - pred) / sigma
@@ -401,36 +679,85 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     success = bool(res.success)
     if not success:
         messages.append(f"the optimiser did not converge: {res.message}")
-    if res.covar is None and success:
+    if covar is None and success and var_names:
         messages.append("no covariance (a parameter at a bound or not determined by the data)")
-    for pname in ("k",):
-        if p[pname].vary and p[pname].value <= 0:
-            success = False
-            messages.append("k is not positive: the torque does not follow the twist")
+    if p["k"].vary and p["k"].value <= 0:
+        success = False
+        messages.append("k is not positive: the torque does not follow the twist")
     if model == "slip" and slip is not None and slip.n_events:
         v = p.valuesdict()
         offs = full.slip_offsets(v)
         extra["segment_offsets"] = offs.tolist()
         p["twist_offset"].set(value=float(offs[0]), vary=False)
-    if model in ("overrun", "freeplay-overrun", "backlash"):
-        extra["disengaged_share"] = float(np.mean(np.abs(pred) <= 1e-9 * max(span, 1.0)))
+        _breakaway(p, full, slip, sigma, extra)
+    elif model == "slip":
+        p["breakaway_torque"].set(expr="slip_torque")
+    if model in ("backlash",) + OVERRUN_MODELS:
+        engaged = np.abs(pred) > 1e-9 * max(span, 1.0)
+        extra["disengaged_share"] = float(np.mean(~engaged))
+        extra["engaged"] = engaged
+    if model in OVERRUN_MODELS and full.memory:
+        mem = full.mem
+        resets = int(np.count_nonzero(np.abs(np.diff(mem)) > 0.0))
+        moved = float(np.ptp(mem))
+        extra.update(pitch=pitch, memory_moves=resets, memory_travel=moved)
+        if (model == "freeplay-overrun" and pitch == 0.0 and vary_off
+                and "freeplay" in var_names
+                and moved <= max(5.0 * sigma / max(p["k"].value, 1e-300), 1e-4)):
+            unident["freeplay"] = (
+                "unidentifiable: the sprag never re-engaged after an overrun in this record "
+                "(the engagement did not move), so with a speed-integrated twist the free "
+                "play and the twist offset enter only as twist_offset − freeplay; record the "
+                "angles or fix twist_offset")
     if "freeplay" in unident:
-        extra["engagement_twist"] = -float(p["twist_offset"].value)
+        extra["engagement_twist"] = float(p["freeplay"].value) - float(p["twist_offset"].value)
     for pname, why in unident.items():
         success = False
         messages.insert(0, why)
         p[pname].set(value=np.nan, vary=False)
         p[pname].stderr = None
+    extra["unidentifiable"] = dict(unident)
     if len(resid) > 2:
         rr = resid - resid.mean()
         extra["residual_lag1"] = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300))
-    times["total"] = _time.perf_counter() - t_start
     extra["times"] = times
-    var_names = list(res.var_names)
     return EstimatorOutput(
         model=model, estimator="characteristic", params=p, residual=resid,
         measured={"torque": full.tq.copy()}, predicted={"torque": pred},
         n_data=int(resid.size), n_free=len(var_names) + (
             int(slip.segment.max()) + 1 if model == "slip" and slip is not None else 0),
         success=success, message="; ".join(messages) if messages else str(res.message),
-        nfev=int(nfev), covar=res.covar, var_names=var_names, extra=extra)
+        nfev=int(nfev), covar=covar, var_names=var_names, extra=extra)
+
+
+def _sub_record(rec: TwistRecord, idx: np.ndarray) -> TwistRecord:
+    """The record on a subsample (for the start regression of long records)."""
+    return TwistRecord(
+        time=rec.time[idx], torque=rec.torque[idx], twist=rec.twist[idx],
+        twist_rate=rec.twist_rate[idx], segment=rec.segment[idx], source=rec.source,
+        rate=rec.rate, segments=rec.segments, dropped=rec.dropped,
+        scale_basis=None if rec.scale_basis is None else rec.scale_basis[idx],
+        scale_rate=None if rec.scale_rate is None else rec.scale_rate[idx])
+
+
+def _breakaway(p: lmfit.Parameters, full: _Problem, slip: SlipSegmentation, sigma: float,
+               extra: dict[str, Any]) -> None:
+    """Breakaway torque from the stuck torque at the slip onsets: a value (with its standard
+    error) when it lies significantly above the plateau, else tied to ``slip_torque``."""
+    q = p["breakaway_torque"]
+    peaks = breakaway_peaks(full.stuck_torque(p), slip.onsets)
+    ts = float(p["slip_torque"].value)
+    extra["breakaway_peaks"] = peaks.tolist()
+    if q.expr is None and not q.vary and q.value != 1.0:
+        return  # given (fixed) by the caller
+    if peaks.size == 0:
+        q.set(expr="slip_torque")
+        return
+    tb = float(np.mean(peaks))
+    se = float(np.std(peaks, ddof=1) / np.sqrt(peaks.size)) if peaks.size > 1 else sigma
+    se = max(se, sigma / np.sqrt(peaks.size))
+    if tb - ts > max(3.0 * se, 3.0 * sigma):
+        q.set(value=tb, vary=False, min=ts)
+        q.stderr = se
+    else:
+        q.set(expr="slip_torque")

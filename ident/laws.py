@@ -140,3 +140,81 @@ def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
     _torque_kernel(code, float(k), float(c), float(gap), float(k1), float(slip_torque),
                    float(eps), y.ravel(), yd.ravel(), out.ravel())
     return out
+
+
+@njit(cache=True)
+def _memory_kernel(y: np.ndarray, pitch: float, off0: float, out: np.ndarray) -> None:
+    o = off0
+    inf = pitch >= 1e300
+    for i in range(y.size):
+        if not inf:
+            u = y[i] - o
+            if pitch == 0.0:
+                if u < 0.0:
+                    o = y[i]
+            elif u < -pitch:
+                o -= pitch * math.floor(-u / pitch)
+        out[i] = o
+
+
+def engagement_memory(y: np.ndarray, pitch: float, off0: float = 0.0,
+                      out: np.ndarray | None = None) -> np.ndarray:
+    """Engagement angle of an overrun clutch with tooth pitch ``pitch`` along a twist record.
+
+    The same discrete update as the simulator (``sim.kernel``), applied after every sample:
+    with ``u = y − off``, a sprag (``pitch = 0``) follows the twist down whenever it overruns
+    (``off = y`` when ``u < 0``), so it re-engages where the overrunning stopped; a pawl
+    ratchet moves in whole teeth (``off −= p·floor(−u/p)`` when ``u < −p``); ``pitch = ∞``
+    never moves (the paper's memory of the whole angle run ahead). The one-sided contact law
+    is then evaluated on ``y − off`` (see :func:`torque_law`).
+
+    Parameters
+    ----------
+    y : ndarray
+        Twist, rad (including the nuisance offset and drift).
+    pitch : float
+        Tooth pitch, rad (0 sprag, ``math.inf`` no re-engagement memory).
+    off0 : float
+        Engagement angle before the first sample, rad.
+    out : ndarray, optional
+        Output buffer.
+
+    Returns
+    -------
+    ndarray
+        Engagement angle after each sample's update, rad.
+    """
+    y = np.ascontiguousarray(y, dtype=float)
+    if out is None:
+        out = np.empty_like(y)
+    if not pitch >= 0.0:
+        raise ValueError(f"pitch must be ≥ 0 (0 sprag, inf no memory), found {pitch}")
+    _memory_kernel(y, float(min(pitch, 1e300)), float(off0), out)
+    return out
+
+
+def slip_stick_law(z: np.ndarray, yd: np.ndarray, slip_sign: np.ndarray, *, k: float,
+                   c: float, slip_torque: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Physical slip clutch given its stick/slip state: ``k·z + c·ẏ`` while stuck (up to the
+    breakaway torque, no clipping), ``±T_s`` while slipping.
+
+    Parameters
+    ----------
+    z : ndarray
+        Spring deformation: twist minus the slip accumulated so far, rad.
+    yd : ndarray
+        Twist rate, rad/s.
+    slip_sign : ndarray
+        0 where stuck, ±1 where slipping in that direction.
+    k, c, slip_torque : float
+        Stiffness N·m/rad, damping N·m·s/rad, slip torque N·m.
+    out : ndarray, optional
+        Output buffer.
+    """
+    if out is None:
+        out = np.empty_like(z, dtype=float)
+    np.multiply(z, k, out=out)
+    out += c * yd
+    m = slip_sign != 0
+    out[m] = slip_sign[m] * slip_torque
+    return out

@@ -6,9 +6,13 @@ a *piecewise-constant twist offset*: constant between slip events, shifted by ev
 
 Detection (:func:`detect_slip`):
 
-1. The plateau level: the densest bin (width one noise SD) of the upper decile of ``|T|``.
-   A slipping clutch holds the torque at ``T_s`` while the twist runs, so the samples pile up
-   there; a clutch that never slips has a sparse, decreasing upper tail.
+1. The plateau level: the sharpest density peak (bins of one noise SD, against a local
+   baseline) in the upper half of ``|T|``. A slipping clutch holds the torque at ``T_s``
+   while the twist runs, so the samples pile up there; a clutch that never slips has no
+   such spike. With a breakaway
+   torque ``T_b > T_s`` the stuck torque peaks above the plateau before every slip (the
+   torque rises to ``T_b``, then drops to ``T_s``), so the plateau is not at the top of the
+   range: the whole upper half is searched.
 2. Candidate slip runs: runs of at least ``min_run`` samples with ``|T|`` within 4 noise SDs
    of the plateau. Every run ends a stuck segment.
 3. Each candidate is kept only if the twist offset fitted on the stuck samples either side of
@@ -16,9 +20,10 @@ Detection (:func:`detect_slip`):
    more than 5 twist-noise units (σ_T/k); otherwise the neighbouring segments are merged.
    So a torque peak that merely touches the plateau is not taken for a slip.
 
-The slip samples belong to the segment before them; in the clip law
-``T = clip(k·(y − s_i) + c·ẏ, −T_s, T_s)`` their unclipped torque exceeds ``T_s`` because
-the twist runs on, which is what the clutch does.
+The slip samples belong to the segment before them. The fitted law is the physical one given
+the detected state (:func:`ident.laws.slip_stick_law`): ``k·(y − s_i) + c·ẏ`` while stuck
+(up to the breakaway torque, unclipped), ``±T_s`` while slipping. The breakaway torque is
+the stuck torque at the onset of each event (:func:`breakaway_peaks`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ident.char_start import normal_lstsq
 from ident.twist import TwistRecord
 
 
@@ -46,6 +52,10 @@ class SlipSegmentation:
         Confirmed slip events.
     events : list of (float, float)
         Start and end time of each confirmed event, s.
+    sign : ndarray
+        0 where stuck, ±1 (the slip direction) where slipping.
+    onsets : list of int
+        First slipping sample of each confirmed event.
     """
 
     segment: np.ndarray
@@ -53,6 +63,8 @@ class SlipSegmentation:
     level: float
     n_events: int
     events: list[tuple[float, float]]
+    sign: np.ndarray
+    onsets: list[int]
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -63,30 +75,39 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def plateau_level(torque: np.ndarray, sigma: float) -> float:
-    """Level of the densest part of the upper decile of ``|T|``, N·m."""
+    """Level of the sharpest density peak in the upper half of ``|T|``, N·m.
+
+    The histogram (bins of one noise SD) is compared with a local baseline, the median of
+    the bins 4 to 25 bins either side: a plateau is a spike a few noise SDs wide on top of
+    the smooth density of the stuck motion (whose bulk, e.g. near the mean load, is broad).
+    """
     a = np.abs(torque)
-    top = a[a >= np.percentile(a, 90.0)]
+    top = a[a >= np.percentile(a, 50.0)]
     lo, hi = float(top.min()), float(top.max())
     w = max(sigma, (hi - lo) / 2000.0, 1e-12)
     nb = max(int(np.ceil((hi - lo) / w)), 1)
     h, edges = np.histogram(top, bins=nb, range=(lo, lo + nb * w))
-    hs = np.convolve(h, np.ones(5) / 5.0, mode="same")
-    i = int(np.argmax(hs))
+    hs = np.convolve(h, np.ones(3) / 3.0, mode="same")
+    pad = np.concatenate((np.zeros(25), hs, np.zeros(25)))
+    base = np.empty(nb)
+    for i in range(nb):
+        j = i + 25
+        base[i] = np.median(np.concatenate((pad[j - 25:j - 3], pad[j + 4:j + 26])))
+    i = int(np.argmax(hs - base))
     centre = 0.5 * (edges[i] + edges[i + 1])
     near = top[np.abs(top - centre) < 4.0 * sigma + w]
     return float(np.median(near)) if near.size else centre
 
 
-def segment_offsets(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, k: float, c: float,
-                    drift: float, n_seg: int) -> np.ndarray:
-    """Twist offset of every stuck segment for given k, c and drift (linear, closed form).
+def segment_offsets(torque: np.ndarray, y: np.ndarray, yd: np.ndarray, seg: np.ndarray,
+                    stuck: np.ndarray, k: float, c: float, n_seg: int) -> np.ndarray:
+    """Twist offset of every stuck segment for given k and c (linear, closed form).
 
-    ``s_i = mean over the stuck samples of segment i of ((T − c·(ẏ + drift))/k − y_base
-    − drift·t)``;
-    a segment without stuck samples gets 0.
+    ``s_i = mean over the stuck samples of segment i of ((T − c·ẏ)/k − y)``, with ``y`` and
+    ``ẏ`` the twist and rate including the nuisance drift (and scale) terms; a segment
+    without stuck samples gets 0.
     """
-    z = (rec.torque[stuck] - c * (rec.twist_rate[stuck] + drift)) / k - rec.twist[stuck] \
-        - drift * rec.time[stuck]
+    z = (torque[stuck] - c * yd[stuck]) / k - y[stuck]
     ss = seg[stuck]
     num = np.bincount(ss, weights=z, minlength=n_seg)
     cnt = np.bincount(ss, minlength=n_seg)
@@ -94,8 +115,10 @@ def segment_offsets(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, k: flo
 
 
 def _fit_stuck(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, n_seg: int,
-               vary_drift: bool, drift: float) -> tuple[float, float, float, np.ndarray]:
-    """k, c, drift and segment offsets from the stuck samples (within-segment regression)."""
+               vary_drift: bool, drift: float, vary_scale: bool
+               ) -> tuple[float, float, float, float, np.ndarray]:
+    """k, c, drift, scale and segment offsets from the stuck samples (within-segment
+    regression)."""
     ss = seg[stuck]
     cnt = np.maximum(np.bincount(ss, minlength=n_seg), 1)
 
@@ -107,16 +130,23 @@ def _fit_stuck(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, n_seg: int,
     cols = [demean(y), demean(rec.twist_rate[stuck])]
     if vary_drift:
         cols.append(demean(rec.time[stuck]))
-    x = np.linalg.lstsq(np.column_stack(cols), demean(tq), rcond=None)[0]
+    basis = rec.scale_basis if vary_scale else None
+    if basis is not None:
+        cols.append(demean(basis[stuck]))
+    x = normal_lstsq(np.column_stack(cols), demean(tq))
     k, c = float(x[0]), float(x[1])
     d = float(x[2]) / k if vary_drift else drift
-    off = segment_offsets(rec, seg, stuck, k, c, d, n_seg)
-    return k, c, d, off
+    e = float(x[-1]) / k if basis is not None else 0.0
+    yy = rec.twist + d * rec.time + (0.0 if basis is None else e * basis)
+    yyd = rec.twist_rate + d + (0.0 if rec.scale_rate is None or basis is None
+                                else e * rec.scale_rate)
+    off = segment_offsets(rec.torque, yy, yyd, seg, stuck, k, c, n_seg)
+    return k, c, d, e, off
 
 
 def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
-                drift: float = 0.0, min_run: int = 5) -> tuple[SlipSegmentation, float, float,
-                                                                  float, np.ndarray]:
+                drift: float = 0.0, vary_scale: bool = False, min_run: int = 5
+                ) -> tuple[SlipSegmentation, float, float, float, float, np.ndarray]:
     """Find the slip events and the stuck segments between them.
 
     Parameters
@@ -129,14 +159,16 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         Estimate the twist drift (else use ``drift``, rad/s).
     drift : float
         Fixed drift, rad/s.
+    vary_scale : bool
+        Estimate the speed-sensor scale term (``rec.scale_basis``) as well.
     min_run : int
         Shortest slip run, samples.
 
     Returns
     -------
     seg : SlipSegmentation
-    k, c, drift : float
-        Stuck-law start values (N·m/rad, N·m·s/rad, rad/s).
+    k, c, drift, scale : float
+        Stuck-law start values (N·m/rad, N·m·s/rad, rad/s, 1).
     offsets : ndarray
         Segment offsets, rad.
     """
@@ -159,7 +191,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         _, seg = np.unique(seg, return_inverse=True)
         n_seg = int(seg.max()) + 1
         stuck = ~slipping
-        k, c, d, off = _fit_stuck(rec, seg, stuck, n_seg, vary_drift, drift)
+        k, c, d, e, off = _fit_stuck(rec, seg, stuck, n_seg, vary_drift, drift, vary_scale)
         if k <= 0:
             break
         tol = 5.0 * sigma / k
@@ -174,8 +206,29 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
             break
         runs = keep
     events = [(float(rec.time[a]), float(rec.time[b - 1])) for a, b in runs]
+    sign = np.zeros(tq.size)
     if runs:
         lvl = np.abs(tq[slipping])
         level = float(np.median(lvl))
+        sign[slipping] = np.sign(tq[slipping])
     return (SlipSegmentation(segment=seg, slipping=slipping, level=level, n_events=len(runs),
-                             events=events), k, c, d, off)
+                             events=events, sign=sign, onsets=[a for a, _ in runs]),
+            k, c, d, e, off)
+
+
+def breakaway_peaks(stuck_torque: np.ndarray, onsets: list[int]) -> np.ndarray:
+    """The stuck torque the clutch carried when it broke away, per slip event, N·m.
+
+    ``stuck_torque`` is the fitted stuck law ``k·(y − s) + c·ẏ`` on every sample (noise-free,
+    unlike the measured torque); the clutch breaks away between the last stuck sample and
+    the first slipping one, so each peak is the last stuck value plus half its last increment
+    (the crossing lies anywhere within that sample interval).
+    """
+    out = []
+    for a in onsets:
+        if a < 2:
+            continue
+        last, prev = float(stuck_torque[a - 1]), float(stuck_torque[a - 2])
+        sg = 1.0 if last >= 0 else -1.0
+        out.append(sg * last + 0.5 * max(sg * (last - prev), 0.0))
+    return np.asarray(out, dtype=float)

@@ -9,10 +9,16 @@ integrated twist starts at 0 at the first sample of each finite run, so it misse
   error e of one sensor adds e·∫ω dt ≈ e·Ω·t at a near-constant mean speed Ω, and a speed
   offset b adds b·t. Both are linear in time.
 
+A relative *scale* error ε of a speed sensor adds ``ε·∫ω_in dt`` to the integrated twist:
+its mean-speed part ``ε·ω̄_in·t`` is a drift, but the rest, ``ε·∫(ω_in − ω̄_in)dt``, follows the
+drive-side angle fluctuation and is not linear in time (a scale error of ``speed_out`` gives
+``ε·∫ω_out dt = ε·(∫ω_in dt − y)``, the same basis up to a rescaling of the twist). The
+record carries that basis (``scale_basis``, and its rate ``scale_rate``).
+
 Neither is assumed away: the estimators model the twist as
-``y = y_base + twist_offset[segment] + twist_drift·t`` and fit the two as nuisance
-parameters. Angles carry their own origin, so with angles the two default to fixed zeros
-(the caller may free them).
+``y = y_base + twist_offset[segment] + twist_drift·t + twist_scale·scale_basis`` and fit the
+three as nuisance parameters. Angles carry their own origin, so with angles they default to
+fixed zeros (the caller may free offset and drift).
 
 The twist rate is always the speed difference when speeds are recorded (the derivative of
 the angle difference otherwise). The modelled twist rate is ``ẏ + twist_drift``, consistent
@@ -68,6 +74,12 @@ class TwistRecord:
         Start and end time of each segment, s.
     dropped : list of (float, float)
         Time spans of the omitted NaN runs, s.
+    scale_basis : ndarray or None
+        Twist basis of a relative speed-sensor scale error, rad: ``∫(ω_in − ω̄_in)dt`` per
+        segment (the integrated drive-side speed with its mean slope removed, which the
+        linear drift already carries). ``None`` when the twist comes from the angles.
+    scale_rate : ndarray or None
+        Its rate ``ω_in − ω̄_in``, rad/s.
     """
 
     time: np.ndarray
@@ -79,6 +91,8 @@ class TwistRecord:
     rate: float
     segments: list[tuple[float, float]] = field(default_factory=list)
     dropped: list[tuple[float, float]] = field(default_factory=list)
+    scale_basis: np.ndarray | None = None
+    scale_rate: np.ndarray | None = None
 
     @property
     def n_segments(self) -> int:
@@ -207,6 +221,8 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
         raise IdentificationError(f"{name}: fewer than 10 consecutive finite samples of "
                                   + ", ".join(used))
     parts_t, parts_T, parts_y, parts_yd, parts_seg = [], [], [], [], []
+    parts_b, parts_bd = [], []
+    w_in = table["speed_in"].to_numpy(dtype=float) if has_speeds else None
     segments = []
     sos = None
     if lowpass is not None:
@@ -233,6 +249,12 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
                 yd = yd - bias
         else:
             y = integrate_trapezoid(yd, dt)
+            assert w_in is not None
+            wb = w_in[a:b] - float(np.mean(w_in[a:b]))
+            if sos is not None and b - a > 27:
+                wb = sosfiltfilt(sos, wb)
+            parts_b.append(integrate_trapezoid(wb, dt))
+            parts_bd.append(np.asarray(wb, dtype=float))
         parts_t.append(tt)
         parts_T.append(np.asarray(tq, dtype=float))
         parts_y.append(y)
@@ -242,4 +264,6 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
     return TwistRecord(time=np.concatenate(parts_t), torque=np.concatenate(parts_T),
                        twist=np.concatenate(parts_y), twist_rate=np.concatenate(parts_yd),
                        segment=np.concatenate(parts_seg), source=source, rate=rate,
-                       segments=segments, dropped=dropped)
+                       segments=segments, dropped=dropped,
+                       scale_basis=np.concatenate(parts_b) if parts_b else None,
+                       scale_rate=np.concatenate(parts_bd) if parts_bd else None)
