@@ -33,6 +33,8 @@ COMMANDS: tuple[str, ...] = (
     "replay",
     "monitor",
     "report",
+    "batch",
+    "regress",
 )
 
 

@@ -1,0 +1,136 @@
+"""Where the jobs run: one ``concurrent.futures.Executor`` for every back end.
+
+- ``local`` (default): a :class:`~concurrent.futures.ProcessPoolExecutor` (``spawn`` start
+  method) whose initializer warms each worker (:func:`~pipelines.batch.job.warm_worker`);
+- ``inline`` (``workers=0``): in this process, one job at a time (debugging);
+- ``dask``: ``distributed.Client(address).get_executor()`` on a running cluster
+  (``--scheduler tcp://host:8786``) or on a ``LocalCluster`` this process starts
+  (``--dask-local N``); every worker, including one that joins later, is warmed by a worker
+  plugin.
+
+The batch submits :func:`~pipelines.batch.job.run_job` and waits with
+:func:`concurrent.futures.as_completed`, whatever the back end.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+from pipelines.batch.files import BatchError
+from pipelines.batch.job import warm_worker
+
+DASK_MISSING = ("the Dask back end needs dask.distributed, which is not installed: "
+                "pip install 'ptoid[dask]' (or pip install 'dask[distributed]')")
+
+
+class InlineExecutor(Executor):
+    """Runs each submitted call at once in this process (``--workers 0``)."""
+
+    def __init__(self, initializer: Callable[..., Any] | None = None,
+                 initargs: tuple[Any, ...] = ()) -> None:
+        self._init = (initializer, initargs)
+        self._started = False
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        if not self._started and self._init[0] is not None:
+            self._started = True
+            self._init[0](*self._init[1])
+        f: Future[Any] = Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            f.set_exception(exc)
+        return f
+
+
+@dataclass
+class Backend:
+    """An open executor and what is known about its workers."""
+
+    executor: Executor
+    kind: str
+    workers: int
+    description: str
+    warm: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _warm_init(args: tuple[Any, ...]) -> None:
+    warm_worker(*args)
+
+
+class _WarmPlugin:
+    """Dask worker plugin: warm the worker process when it starts (and when registered)."""
+
+    name = "ptoid-warm"
+
+    def __init__(self, args: tuple[Any, ...]) -> None:
+        self.args = args
+
+    def setup(self, worker: Any) -> None:
+        warm_worker(*self.args)
+
+    def teardown(self, worker: Any) -> None:
+        pass
+
+
+def _dask_client(scheduler: str | None, dask_local: int | None) -> tuple[Any, Any, str]:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise BatchError(DASK_MISSING) from None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="15s")
+        except (OSError, TimeoutError) as exc:
+            raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        return client, None, f"Dask cluster at {scheduler}"
+    n = int(dask_local or 1)
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster, f"Dask LocalCluster, {n} worker(s)"
+
+
+@contextlib.contextmanager
+def open_backend(*, workers: int | None = None, scheduler: str | None = None,
+                 dask_local: int | None = None, warm_args: tuple[Any, ...] = (),
+                 max_workers_needed: int | None = None) -> Iterator[Backend]:
+    """Open the executor of a batch and close it on exit (workers are not left behind)."""
+    if scheduler and dask_local:
+        raise BatchError("give either --scheduler ADDRESS or --dask-local N, not both")
+    if scheduler or dask_local:
+        client, cluster, desc = _dask_client(scheduler, dask_local)
+        try:
+            try:
+                client.register_plugin(_WarmPlugin(warm_args), name=_WarmPlugin.name)
+            except (AttributeError, TypeError):  # older distributed
+                client.run(warm_worker, *warm_args)
+            from pipelines.batch.job import warm_info
+
+            warm = list(client.run(warm_info).values())
+            n = len(client.scheduler_info().get("workers", {}))
+            yield Backend(client.get_executor(pure=False), "dask", n, desc, warm)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        return
+    if workers == 0:
+        yield Backend(InlineExecutor(_warm_init, (warm_args,)), "inline", 1,
+                      "in this process")
+        return
+    n = workers or os.cpu_count() or 1
+    if max_workers_needed is not None:
+        n = max(1, min(n, max_workers_needed))
+    ctx = mp.get_context(os.environ.get("PTOID_MP_START", "spawn"))
+    ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_init,
+                             initargs=(warm_args,))
+    try:
+        yield Backend(ex, "local", n, f"local process pool, {n} worker(s)")
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,366 @@
+"""The per-recording job of a batch, run on a worker (process pool or Dask).
+
+:func:`run_job` takes a picklable :class:`JobSpec`, builds the recording's report folder in a
+staging folder, writes ``manifest.json`` (content hash, settings hash, the summary row,
+timings) into it as the last file and renames the folder into place
+(:func:`~pipelines.batch.files.swap_in`). A recording that fails gets an error document in
+``OUT/_batch/errors/NAME.json`` instead; a previous good report folder is left alone.
+
+Two job kinds: ``report`` calls :func:`pipelines.report.make_report` (report.html,
+result.json, cycles.csv, signals.parquet); ``internal`` is the minimal ingest → fit →
+fatigue → ``result.json`` + ``cycles.csv`` job (no figures; what the benchmark times).
+
+:func:`warm_worker` runs once per worker process (pool initializer, Dask worker plugin): it
+imports the pipeline and runs it on a short slice of a real input, so that every numba
+kernel is loaded from the on-disk cache (or compiled) before the first recording.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipelines.batch.files import STATE_DIR, swap_in, write_bytes, write_json
+
+#: bump when the job's outputs change meaning: every recording is redone
+JOB_VERSION = 1
+ERRORS_DIR = "errors"
+_SIGNAL_CHANNELS = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
+                    "drive_torque")
+DEFAULT_M = (3.0, 5.0, 8.0)
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """Everything a worker needs for one recording (plain data, picklable)."""
+
+    recording: str
+    name: str
+    out: str
+    signals: str
+    content_hash: str
+    settings_hash: str
+    settings: dict[str, Any] = field(default_factory=dict)
+    model: str = "auto"
+    driveline: str | None = None
+    sn: str | None = None
+    job: str = "report"
+
+
+def report_available() -> bool:
+    """Whether :mod:`pipelines.report` (the report job) is installed."""
+    try:
+        import pipelines.report  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def clean(x: Any) -> Any:
+    """Plain JSON types; NaN and infinities become None."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return clean(x.tolist())
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.floating | np.integer):
+        return clean(x.item())
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+# --------------------------------------------------------------------------- numba kernels
+def kernel_count() -> int:
+    """Compiled (or cache-loaded) numba specialisations in this process's project modules.
+
+    A difference across a job is the number of kernels the job had to load or compile: zero
+    on a warm worker."""
+    if "numba" not in sys.modules:
+        return 0
+    from numba.core.dispatcher import Dispatcher
+
+    n = 0
+    for name, mod in list(sys.modules.items()):
+        if mod is None or not name.startswith(("ident", "pipelines", "sim")):
+            continue
+        for v in list(vars(mod).values()):
+            if isinstance(v, Dispatcher):
+                n += len(v.overloads)
+    return n
+
+
+_WARM: dict[str, Any] = {}
+
+
+def warm_worker(model: str = "auto", samples: list[tuple[str, str]] | None = None,
+                driveline: str | None = None, job: str = "report") -> dict[str, Any]:
+    """Load every kernel the job uses, once per process; returns what it did and how long
+    it took (``warm_s``). ``samples``: (recording, signals) pairs to run the pipeline on
+    (the first 5 s of each), one per recording kind of the batch."""
+    if _WARM:
+        return dict(_WARM)
+    t0 = time.perf_counter()
+    k0 = kernel_count()
+    errors: list[str] = []
+    from ident.fatigue import damage_equivalent_load, rainflow
+    from ident.fit import fit
+    from pipelines.ingest import ingest
+
+    dl = None
+    if driveline:
+        try:
+            from pipelines.config import load_config
+
+            dl = load_config(driveline).driveline
+        except Exception as exc:  # the job will report it
+            errors.append(f"driveline: {exc}")
+    for rec, sig in samples or []:
+        try:
+            table = trim_edges(ingest(rec, sig).table)
+            part = table[table["time"] <= float(table["time"].iloc[0]) + 5.0]
+            cyc = rainflow(part["torque"].to_numpy(float), part["time"].to_numpy(float),
+                           nan_policy="split")
+            if len(cyc):
+                damage_equivalent_load(cyc, list(DEFAULT_M), 5.0)
+            fit(part.reset_index(drop=True), model, driveline=dl)
+        except Exception as exc:  # a bad sample recording must not stop the worker
+            errors.append(f"{Path(rec).name}: {type(exc).__name__}: {exc}")
+    if job == "report":
+        try:
+            import io
+
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            import pipelines.report  # noqa: F401
+
+            fig = Figure(figsize=(2, 2))
+            FigureCanvasAgg(fig)
+            fig.subplots().plot([0, 1], [0, 1])
+            fig.savefig(io.BytesIO(), format="png")
+        except Exception as exc:
+            errors.append(f"report: {type(exc).__name__}: {exc}")
+    _WARM.update({"pid": os.getpid(), "host": socket.gethostname(),
+                  "warm_s": time.perf_counter() - t0, "kernels_loaded": kernel_count() - k0,
+                  "samples": [Path(r).name for r, _ in samples or []], "errors": errors})
+    return dict(_WARM)
+
+
+def warm_info() -> dict[str, Any]:
+    """This worker's warm-up record (empty if it was not warmed)."""
+    return dict(_WARM)
+
+
+# --------------------------------------------------------------------------- the job
+def trim_edges(table: Any) -> Any:
+    """Drop leading and trailing rows where a signal channel has not started (NaN)."""
+    cols = [c for c in _SIGNAL_CHANNELS if c in table.columns]
+    if not cols or len(table) == 0:
+        return table
+    ok = np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return table
+    out = table.iloc[int(idx[0]): int(idx[-1]) + 1].reset_index(drop=True)
+    out.attrs.update(table.attrs)
+    return out
+
+
+def _fit_row(fit: Any) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "model": fit.model if fit else None, "estimator": fit.estimator if fit else None,
+        "success": bool(fit.success) if fit else False,
+        "message": fit.message if fit else None,
+        "fit_percent": next(iter(fit.fit_percent.values()), None) if fit else None}
+    if fit is not None:
+        for name, p in fit.parameters.items():
+            row[f"param_{name}"] = p.value
+            row[f"param_{name}_stderr"] = p.stderr
+            row[f"param_{name}_ci_low"] = p.ci95[0] if p.ci95 else None
+            row[f"param_{name}_ci_high"] = p.ci95[1] if p.ci95 else None
+    nf = fit.natural_frequencies if fit else []
+    zr = fit.damping_ratios if fit else []
+    d = fit.data_estimate if fit else {}
+    row.update({"fn_model_hz": nf[0] if nf else None, "zeta_model": zr[0] if zr else None,
+                "fn_effective_hz": fit.effective_resonance if fit else None,
+                "fn_data_hz": d.get("natural_frequency_hz"),
+                "zeta_data": d.get("damping_ratio"), "data_method": d.get("method")})
+    return row
+
+
+def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
+    """ingest → fit → fatigue → result.json + cycles.csv (no figures)."""
+    from ident.fatigue import damage_equivalent_load, rainflow
+    from ident.fit import fit as run_fit
+    from ident.params import IdentificationError
+    from pipelines.ingest import ingest
+    from sim.errors import PtoidError
+
+    t0 = time.perf_counter()
+    dl = None
+    if spec.driveline:
+        from pipelines.config import load_config
+
+        dl = load_config(spec.driveline).driveline
+    ing = ingest(spec.recording, spec.signals)
+    table = ing.table
+    if len(table) == 0 or "torque" not in table.columns:
+        raise PtoidError(f"recording {spec.recording}: the map gives no torque channel")
+    work = trim_edges(table)
+    t1 = time.perf_counter()
+    fit, fit_error = None, None
+    try:
+        fit = run_fit(work, spec.model, driveline=dl)
+    except (IdentificationError, PtoidError) as exc:
+        fit_error = str(exc)
+    t2 = time.perf_counter()
+    tq, tm = table["torque"].to_numpy(float), table["time"].to_numpy(float)
+    cycles = rainflow(tq, tm, method="astm", residue="half", nan_policy="split")
+    duration = float(tm[-1] - tm[0]) if tm.size > 1 else 0.0
+    neq = duration if duration > 0 else float(max(tq.size, 1))
+    dels = (np.atleast_1d(damage_equivalent_load(cycles, list(DEFAULT_M), neq)) if len(cycles)
+            else np.zeros(len(DEFAULT_M)))
+    fat: dict[str, Any] = {"total_count": float(cycles.total_count), "n_cycle_records": len(cycles),
+           "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
+           "duration_s": duration,
+           "del": {"n_eq": neq, "values_Nm": {f"m={m:g}": float(v)
+                                              for m, v in zip(DEFAULT_M, dels, strict=True)}}}
+    t3 = time.perf_counter()
+    row = {"file": spec.recording, "model_requested": spec.model, **_fit_row(fit),
+           "fit_error": fit_error, "duration_s": duration, "samples": int(len(table)),
+           "rate_hz": ing.report.rate_hz, "cycles_total": fat["total_count"],
+           "cycle_records": fat["n_cycle_records"], "max_range_Nm": fat["max_range_Nm"]}
+    for key, v in fat["del"]["values_Nm"].items():
+        row[f"del_{key.replace('=', '')}_Nm"] = v
+    row["damage"] = None
+    row["n_warnings"] = len(ing.report.warnings)
+    doc = clean({"ptoid_result": 1, "recording": spec.recording, "signals": spec.signals,
+                 "model_requested": spec.model, "fit": fit.to_dict() if fit else None,
+                 "fit_error": fit_error, "fatigue": fat, "ingest": ing.report.to_dict(),
+                 "summary": row})
+    write_bytes(folder / "result.json", json.dumps(doc, indent=1, allow_nan=False).encode(),
+                fsync=False)
+    write_bytes(folder / "cycles.csv", cycles.to_frame().to_csv(index=False).encode(),
+                fsync=False)
+    t4 = time.perf_counter()
+    return clean(row), {"ingest_s": t1 - t0, "fit_s": t2 - t1, "fatigue_s": t3 - t2,
+                        "write_s": t4 - t3}
+
+
+def _report_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
+    from pipelines.report import make_report
+
+    res = make_report(spec.recording, spec.signals, folder, driveline=spec.driveline,
+                      model=spec.model, sn=spec.sn)
+    row = dict(res.summary_row())
+    timing = {}
+    if res.fit is not None and res.fit.timing_s:
+        timing["fit_s"] = float(res.fit.timing_s.get("fit_s", 0.0))
+    return row, timing
+
+
+def _relocate(folder: Path, final: Path) -> None:
+    """Replace the staging path by the final one in the report's JSON/HTML text."""
+    for name in ("result.json", "report.html"):
+        p = folder / name
+        if not p.is_file():
+            continue
+        text = p.read_text(encoding="utf-8")
+        if str(folder) in text:
+            write_bytes(p, text.replace(str(folder), str(final)).encode("utf-8"), fsync=False)
+
+
+def error_message(exc: BaseException) -> str:
+    """One line: the message of our own errors, type and message of anything else."""
+    from sim.errors import PtoidError
+
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    if isinstance(exc, PtoidError | FileNotFoundError | PermissionError):
+        return msg or type(exc).__name__
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def _fsync_tree(folder: Path) -> None:
+    for p in folder.iterdir():
+        if p.is_file():
+            with open(p, "rb") as fh:
+                os.fsync(fh.fileno())
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def run_job(spec: JobSpec) -> dict[str, Any]:
+    """Process one recording; never raises for a bad recording (status ``error``).
+
+    Returns the outcome: ``name``, ``file``, ``status``, ``error``, ``row`` (the summary
+    row), ``timing`` (``job_s``: the whole job; ``analysis_s``: the pipeline itself;
+    ``fit_s``; ``commit_s``: manifest, fsync and rename), ``kernels_loaded`` (numba
+    kernels this job had to load: 0 on a warm worker) and ``worker`` (pid, host, warm-up).
+    """
+    t0 = time.perf_counter()
+    k0 = kernel_count()
+    out = Path(spec.out)
+    final = out / spec.name
+    err_file = out / STATE_DIR / ERRORS_DIR / f"{spec.name}.json"
+    staging = out / f".{spec.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
+    base = {"ptoid_batch": 1, "file": spec.recording, "name": spec.name,
+            "content_hash": spec.content_hash, "settings_hash": spec.settings_hash,
+            "settings": spec.settings, "job_version": JOB_VERSION,
+            "host": socket.gethostname(), "pid": os.getpid()}
+    timing: dict[str, float] = {}
+    try:
+        staging.mkdir(parents=True)
+        ta = time.perf_counter()
+        row, timing = (_report_job if spec.job == "report" else _internal_job)(spec, staging)
+        timing["analysis_s"] = time.perf_counter() - ta
+        tc = time.perf_counter()
+        row.pop("report", None)
+        _relocate(staging, final)
+        doc = {**base, "status": "ok", "error": None, "row": clean(row),
+               "files": sorted(p.name for p in staging.iterdir()),
+               "created_utc": dt.datetime.now(dt.UTC).isoformat(), "timing": timing}
+        write_bytes(staging / "manifest.json",
+                    json.dumps(doc, indent=1, allow_nan=False).encode(), fsync=False)
+        _fsync_tree(staging)
+        swap_in(staging, final)
+        err_file.unlink(missing_ok=True)
+        timing["commit_s"] = time.perf_counter() - tc
+        status, error = "ok", None
+    except Exception as exc:
+        shutil.rmtree(staging, ignore_errors=True)
+        status, error = "error", error_message(exc)
+        row = {"file": spec.recording}
+        doc = {**base, "status": "error", "error": error, "error_type": type(exc).__name__,
+               "traceback": traceback.format_exc(limit=8), "row": row,
+               "created_utc": dt.datetime.now(dt.UTC).isoformat()}
+        try:
+            err_file.parent.mkdir(parents=True, exist_ok=True)
+            write_json(err_file, clean(doc))
+        except OSError:  # the outcome still carries the error
+            pass
+    timing["job_s"] = time.perf_counter() - t0
+    return {"name": spec.name, "file": spec.recording, "status": status, "error": error,
+            "row": clean(row), "timing": timing, "kernels_loaded": kernel_count() - k0,
+            "worker": warm_info() or {"pid": os.getpid(), "host": socket.gethostname()}}
