@@ -307,14 +307,31 @@ class _Solver:
                                    typical=np.array(typ), max_nfev=max_nfev)
 
 
-def _covariance(jac: np.ndarray, chisqr: float, n_data: int) -> tuple[np.ndarray | None, str]:
-    p = jac.shape[1]
+def _covariance(jac: np.ndarray, chisqr: float, n_data: int,
+                n_phys: int) -> tuple[np.ndarray | None, str]:
+    """(JᵀJ)⁻¹·χ²/(n − p), after dropping nuisance columns without influence (a segment's
+    initial twist while its clutch overruns the whole segment): those get zero variance;
+    a rank-deficient physical block is reported."""
+    norms = np.linalg.norm(jac, axis=0)
+    keep = np.ones(jac.shape[1], dtype=bool)
+    ref = float(np.max(norms[:n_phys])) if n_phys else float(np.max(norms))
+    keep[n_phys:] = norms[n_phys:] > 1e-9 * max(ref, 1e-300)
+    jk = jac[:, keep]
+    p = jk.shape[1]
     if n_data <= p:
         return None, "fewer residuals than parameters"
-    u, s, vt = np.linalg.svd(jac, full_matrices=False)
-    if s.size == 0 or s[-1] <= 1e-10 * s[0]:
+    a = jk.T @ jk
+    d = np.sqrt(np.diag(a))
+    if np.any(d[:n_phys] == 0):
+        return None, "a physical parameter does not affect the residuals (not identifiable)"
+    d[d == 0] = 1.0
+    an = a / np.outer(d, d)
+    w, v = np.linalg.eigh(an)
+    if w[0] <= 1e-13 * w[-1]:
         return None, "the Jacobian is rank deficient (a parameter is not identifiable)"
-    cov = (vt.T / s**2) @ vt * (chisqr / (n_data - p))
+    ck = (v / w) @ v.T / np.outer(d, d) * (chisqr / (n_data - p))
+    cov = np.zeros((jac.shape[1], jac.shape[1]))
+    cov[np.ix_(keep, keep)] = ck
     return cov, ""
 
 
@@ -432,7 +449,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
         vals.update({n: float(v) for n, v in start.items() if n in phys})
     span = ds["_twist_span"]
     bounds = {"I1": (1e-6, np.inf), "I2": (1e-6, np.inf), "k": (1e-6, np.inf),
-              "c": (1e-6 if model == "slip" else 0.0, np.inf),
+              "c": (0.02 * vals["c"] if model == "slip" else 0.0, np.inf),
               "backlash": (0.0, max(span, 2.0 * vals.get("backlash", 0.0))),
               "freeplay": (0.0, max(span, 2.0 * vals.get("freeplay", 0.0))),
               "slip_torque": (1e-6, np.inf), "k1": (0.0, np.inf)}
@@ -526,7 +543,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
     jac = res.jac
     n_ok = int(sum(np.count_nonzero(w) for w in prob.weight.values()))
     chisqr = float(r @ r)
-    cov, cov_msg = _covariance(np.asarray(jac), chisqr, n_ok)
+    cov, cov_msg = _covariance(np.asarray(jac), chisqr, n_ok, len(sol.vary))
     nv = len(sol.vary)
     messages = [str(res.message)]
     success = bool(res.status > 0)
@@ -543,6 +560,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
     timing["total_s"] = _time.perf_counter() - t_start
     extra["timing"] = timing
     extra["nfev_simulations"] = prob.nfev
+    extra["iterations"] = int(res.njev)
     return EstimatorOutput(
         model=model, estimator="dynamic", params=pars, residual=r,
         measured={c: np.where(prob.weight[c] > 0, prob.meas[c], np.nan) for c in prob.outputs},

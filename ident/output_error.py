@@ -40,6 +40,9 @@ GLOBALS = ("I1", "I2", "k", "c", "backlash", "freeplay", "slip_torque", "k1")
 IDX = {name: i for i, name in enumerate(GLOBALS)}
 #: RK4 accuracy target of the fit's integration step, |λ|·h (λ the fastest rate)
 STEP_LIMIT = 0.1
+#: at most this many steps per sample (an optimiser trial with a tiny slip-clutch damping
+#: would otherwise ask for millions; RK4 stays stable up to |λ|·h ≈ 2.8)
+MAX_DECIM = 32
 
 # kernel output columns of a two-inertia chain (sim.simulate.columns)
 COL_W1, COL_W2, COL_T, COL_Y, COL_S, COL_OFF, COL_MODE, COL_ENGAGED = 2, 3, 4, 5, 6, 7, 8, 9
@@ -183,7 +186,7 @@ class OutputErrorProblem:
 
     def decimation(self, g: np.ndarray) -> int:
         """Integration steps per sample so that |λ|·h ≤ :data:`STEP_LIMIT`."""
-        return max(1, math.ceil(self.fastest_rate(g) * self.dt / STEP_LIMIT))
+        return min(MAX_DECIM, max(1, math.ceil(self.fastest_rate(g) * self.dt / STEP_LIMIT)))
 
     # -- simulation ---------------------------------------------------------------------------
     @property
