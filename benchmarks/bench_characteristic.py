@@ -10,17 +10,23 @@ high (a drift of ≈ −0.113 rad/s in the integrated twist).
 Compared side by side, on the same data, in the same run:
 
 * ``ident.characteristic.fit_characteristic`` (data start values, grid on the thresholds,
-  annealed smoothed laws on a subsample, hard-law polish on all samples);
+  annealed smoothed laws on a subsample, hard-law lmfit polish on a 40 000-sample subsample,
+  then Gauss-Newton steps on all samples through a fused compiled residual, whose
+  finite-difference Jacobian also gives the covariance);
 * the baseline: ``scipy.optimize.least_squares`` on the hard law written in numpy, default
   2-point finite differences, from naive start values (k = 1000 N·m/rad, c = 10 N·m·s/rad,
   γ0 = 0.01 rad, offset and drift 0), all samples.
 
-Times exclude the simulation and include the twist reconstruction. Run:
+The free play + overrun record is fitted with the clutch pitch known (``∞``, from the
+driveline) and unknown (``∞`` and ``0`` both fitted, the lower BIC kept: about twice the time).
+
+Times exclude the simulation and include the twist reconstruction; best of 3. Run:
 ``python benchmarks/bench_characteristic.py``.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -107,13 +113,15 @@ def main() -> None:
           + _errors(x[0], x[1], x[2], GAP))
     print(f"  speed-up {tb / best:.0f}x")
     tab2 = make_record((FreePlay(FREEPLAY), Overrun()), 100.0, angles=True)
-    t0 = time.perf_counter()
-    out2 = fit_characteristic(tab2, "freeplay-overrun")
-    t2 = time.perf_counter() - t0
-    v = out2.params
-    print(f"  ident, freeplay-overrun:  {t2:6.2f} s  success={out2.success}  "
-          + _errors(v["k"].value, v["c"].value, v["freeplay"].value, FREEPLAY))
-
+    for label, pitch in (("pitch known", math.inf), ("pitch unknown", None)):
+        t2 = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            out2 = fit_characteristic(tab2, "freeplay-overrun", pitch=pitch)
+            t2 = min(t2, time.perf_counter() - t0)
+        v = out2.params
+        print(f"  ident, freeplay-overrun ({label}): {t2:6.2f} s  success={out2.success}  "
+              + _errors(v["k"].value, v["c"].value, v["freeplay"].value, FREEPLAY))
 
 if __name__ == "__main__":
     main()

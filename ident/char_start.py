@@ -51,11 +51,12 @@ def normal_lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     solvers are slow, especially with threaded BLAS on a busy machine; the column scaling
     keeps the conditioning of the few-column systems met here.
     """
-    s = np.sqrt(np.einsum("ij,ij->j", a, a))
+    ata = a.T @ a
+    atb = a.T @ b
+    s = np.sqrt(np.diag(ata)).copy()
     s[s == 0] = 1.0
-    an = a / s
-    x = np.linalg.lstsq(an.T @ an, an.T @ b, rcond=None)[0]
-    return x / s
+    x = np.linalg.lstsq(ata / np.outer(s, s), atb / s, rcond=None)[0]
+    return np.asarray(x / s)
 
 
 def trimmed_lstsq(a: np.ndarray, b: np.ndarray, n_iter: int = 2,
@@ -149,10 +150,9 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     lab = engaged_intervals(tq, threshold) if memory else None
     n_iv = 0
     if lab is not None:
-        # one intercept per engaged interval (the engagement moves after overruns)
+        # one intercept per engaged interval (the engagement moves after overruns): solved by
+        # demeaning within the intervals (hundreds of intervals in a long record)
         n_iv = int(lab.max()) + 1
-        for s in range(n_iv):
-            cols.append((lab[m] == s).astype(float))
     elif vary_offset:
         for s in range(nseg):
             cols.append((seg[m] == s).astype(float))
@@ -169,7 +169,16 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     elif gap_known is not None and model == "freeplay-overrun":
         cols[0] = ym - gap_known
     a = np.column_stack(cols)
-    x = trimmed_lstsq(a, rhs)
+    if lab is not None:
+        lm = lab[m]
+        cnt = np.maximum(np.bincount(lm, minlength=n_iv), 1)
+        amean = np.stack([np.bincount(lm, weights=a[:, q], minlength=n_iv) / cnt
+                          for q in range(a.shape[1])], axis=1)
+        bmean = np.bincount(lm, weights=rhs, minlength=n_iv) / cnt
+        x = trimmed_lstsq(a - amean[lm], rhs - bmean[lm])
+        x = np.concatenate((x, bmean - amean @ x))  # the intervals' intercepts
+    else:
+        x = trimmed_lstsq(a, rhs)
     k = float(x[0])
     c = float(x[1])
     j = 2
@@ -247,7 +256,8 @@ def _hard_fit(backlash: bool, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt:
 def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
                     vary_gap: bool, offset0: float, vary_offset: bool, offsets: np.ndarray,
                     drift: float, scale: float, twist_scale: float = 0.0,
-                    pitch: float = np.inf) -> dict[str, float]:
+                    pitch: float = np.inf, smooth_twist: np.ndarray | None = None
+                    ) -> dict[str, float]:
     """Coarse-then-fine grid over (γ0, offset of segment 0) with k, c solved linearly.
 
     Parameters
@@ -271,6 +281,8 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
     pitch : float
         Overrun clutch pitch, rad (finite: the engagement memory is tracked on the
         subsample for every offset, :func:`ident.laws.engagement_memory`).
+    smooth_twist : ndarray, optional
+        Smoothed base twist on which the memory is tracked (all samples; default the twist).
 
     Returns
     -------
@@ -287,15 +299,19 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
     if rec.scale_rate is not None and twist_scale != 0.0:
         yd = yd + twist_scale * rec.scale_rate[idx]
     memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
+    mbase = base
+    if memory and smooth_twist is not None:
+        mbase = base + (smooth_twist[idx] - rec.twist[idx])
     is0 = seg == 0
     width = max(gap0, scale)
     best = {"gap": gap0, "offset": offset0, "k": 0.0, "c": 0.0, "sse": np.inf}
 
     def run(gaps: np.ndarray, offs: np.ndarray) -> None:
         for o in offs:
-            u = base + np.where(is0, o - offsets[0], 0.0)
+            shift = np.where(is0, o - offsets[0], 0.0)
+            u = base + shift
             if memory:
-                u = u - engagement_memory(u, pitch)
+                u = u - engagement_memory(mbase + shift, pitch)
             for g in gaps:
                 k, c, sse = _hard_fit(model == "backlash", u, yd, tq, tt, float(g))
                 if k > 0 and sse < best["sse"]:

@@ -74,9 +74,10 @@ from typing import Any
 import lmfit
 import numpy as np
 import pandas as pd
+from scipy.signal import savgol_filter
 
 from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
-from ident.laws import engagement_memory, slip_stick_law, torque_law
+from ident.laws import LAW_CODES, residual_kernel, slip_stick_law
 from ident.params import MODELS, EstimatorOutput, IdentificationError
 from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
@@ -172,17 +173,28 @@ class _Problem:
     """Residual of one model on (a subsample of) a record."""
 
     def __init__(self, model: str, rec: TwistRecord, sigma: float, idx: np.ndarray | None,
-                 slip: SlipSegmentation | None = None, pitch: float = math.inf):
+                 slip: SlipSegmentation | None = None, pitch: float = math.inf,
+                 smooth: tuple[np.ndarray, np.ndarray] | None = None):
         self.model = model
+        self.code = LAW_CODES[model]
         self.sigma = sigma
         sl = slice(None) if idx is None else idx
-        self.t = rec.time[sl]
-        self.y0 = rec.twist[sl]
-        self.yd = rec.twist_rate[sl]
-        self.tq = rec.torque[sl]
-        self.seg = rec.segment[sl]
-        self.b = None if rec.scale_basis is None else rec.scale_basis[sl]
-        self.bd = None if rec.scale_rate is None else rec.scale_rate[sl]
+        self.t = np.ascontiguousarray(rec.time[sl])
+        self.y0 = np.ascontiguousarray(rec.twist[sl])
+        self.yd = np.ascontiguousarray(rec.twist_rate[sl])
+        self.tq = np.ascontiguousarray(rec.torque[sl])
+        self.seg = np.ascontiguousarray(rec.segment[sl])
+        self.b = None if rec.scale_basis is None else np.ascontiguousarray(rec.scale_basis[sl])
+        self.bd = None if rec.scale_rate is None else np.ascontiguousarray(rec.scale_rate[sl])
+        zeros = np.zeros_like(self.tq)
+        self.kb = zeros if self.b is None else self.b
+        self.kbd = zeros if self.bd is None else self.bd
+        if smooth is None:
+            self.ys, self.bs = self.y0, self.kb
+        else:
+            self.ys = np.ascontiguousarray(smooth[0][sl])
+            self.bs = np.ascontiguousarray(smooth[1][sl])
+        self.r = np.empty_like(self.tq)
         self.n_seg = rec.n_segments
         self.eps = 0.0
         self.slip = slip
@@ -230,18 +242,29 @@ class _Problem:
                                   self.n_sseg)
             return slip_stick_law(y + off[self.sseg], yd, self.sign, k=v["k"], c=v["c"],
                                   slip_torque=v["slip_torque"], out=self.out)
-        y = y + _offsets(v, self.n_seg)[self.seg]
-        if self.memory:
-            y = y - engagement_memory(y, self.pitch, out=self.mem)
-        return torque_law(self.model, y, yd, k=v["k"], c=v["c"],
-                          backlash=v.get("backlash", 0.0), freeplay=v.get("freeplay", 0.0),
-                          k1=v.get("k1", 0.0), slip_torque=v.get("slip_torque", math.inf),
-                          eps=self.eps, out=self.out)
+        self._fused(v)
+        return self.out
+
+    def _fused(self, v: dict[str, float]) -> np.ndarray:
+        gap = v.get("backlash", 0.0) if self.code == 1 else v.get("freeplay", 0.0)
+        residual_kernel(self.code, float(v["k"]), float(v["c"]), float(gap),
+                        float(v.get("k1", 0.0)), float(v.get("slip_torque", math.inf)),
+                        float(self.eps), float(v["twist_drift"]),
+                        float(v.get("twist_scale", 0.0)),
+                        _offsets(v, self.n_seg).astype(float),
+                        float(self.pitch) if self.memory else math.inf, self.y0, self.yd,
+                        self.t, self.seg, self.kb, self.kbd, self.ys, self.bs, self.tq,
+                        1.0 / self.sigma, self.r, self.out, self.mem)
+        return self.r
 
     def residual(self, p: lmfit.Parameters | dict[str, float]) -> np.ndarray:
-        r = (self.tq - self.predict(p)) / self.sigma
+        if self.model == "slip":
+            r = (self.tq - self.predict(p)) / self.sigma
+        else:
+            v0 = p.valuesdict() if isinstance(p, lmfit.Parameters) else p
+            r = self._fused(v0)
         if not self.prior:
-            return r
+            return r.copy()
         # in units of the data residual's RMS: the data carry weight 1/s² (s² the residual
         # variance, ≫ 1 when the model error dominates the noise), and so must the prior,
         # or it would be negligible against a misfit (objective ≈ Σr²·(1 + z²/n))
@@ -293,13 +316,14 @@ def _minimize(prob: _Problem, p: lmfit.Parameters, method: str, max_nfev: int | 
     if method == "least_squares":
         kws["x_scale"] = "jac"
         kws["tr_solver"] = "lsmr"
-    return mini.minimize(method=method, **kws)
+    with np.errstate(invalid="ignore"):  # lmfit's covariance of a subsample stage
+        return mini.minimize(method=method, **kws)
 
 
 def _jacobian(prob: _Problem, v: dict[str, float], names: list[str], p: lmfit.Parameters,
               r0: np.ndarray) -> np.ndarray:
     """Central-difference Jacobian of the residual (one-sided at a bound)."""
-    jac = np.empty((r0.size, len(names)))
+    jac = np.empty((r0.size, len(names)), order="F")  # contiguous columns
     for j, n in enumerate(names):
         x = v[n]
         h = 1e-6 * max(abs(x), _SCALES.get(n, 1e-6))
@@ -307,16 +331,19 @@ def _jacobian(prob: _Problem, v: dict[str, float], names: list[str], p: lmfit.Pa
         w = dict(v)
         if x + h <= hi and x - h >= lo:
             w[n] = x + h
-            rp = prob.residual(w).copy()
+            jac[:, j] = prob.residual(w)
             w[n] = x - h
-            rm = prob.residual(w)
-            jac[:, j] = (rp - rm) / (2 * h)
+            jac[:, j] -= prob.residual(w)
+            jac[:, j] /= 2 * h
         elif x + h <= hi:
             w[n] = x + h
-            jac[:, j] = (prob.residual(w) - r0) / h
+            jac[:, j] = prob.residual(w)
+            jac[:, j] -= r0
+            jac[:, j] /= h
         else:
             w[n] = x - h
-            jac[:, j] = (r0 - prob.residual(w)) / h
+            jac[:, j] = r0 - prob.residual(w)
+            jac[:, j] /= h
     return jac
 
 
@@ -327,6 +354,7 @@ _SCALES = {"k": 1.0, "c": 1e-2, "backlash": 1e-4, "freeplay": 1e-4, "slip_torque
 
 def _acf_time(r: np.ndarray) -> float:
     """Integrated autocorrelation time of a residual, samples (1 for white noise)."""
+    r = r[:100_000]  # enough for the correlation time, cheap on long records
     n = r.size
     rr = r - r.mean()
     den = float(rr @ rr)
@@ -402,10 +430,10 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
             w = dict(v)
             for j, n in enumerate(names):
                 w[n] = float(np.clip(v[n] + lam * step[j], p[n].min, p[n].max))
-            rw = prob.residual(w)
+            rw = prob.residual(w).copy()
             cw = float(rw @ rw)
             if cw < cost:
-                v, r, improved = w, rw.copy(), True
+                v, r, improved = w, rw, True
                 rel = abs(cost - cw) / max(cost, 1e-300)
                 cost = cw
                 break
@@ -413,9 +441,8 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
         if not improved:
             break
         info["gn_steps"] = it + 1
-        if rel < 1e-10:
-            jac = _jacobian(prob, v, names, p, r)
-            break
+        if rel < 1e-7:
+            break  # a negligible step: the Jacobian at its start serves the covariance
     out = p.copy()
     for n in names:
         out[n].value = v[n]
@@ -613,6 +640,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     times["start"] = _time.perf_counter() - t0
 
     prior = {"twist_scale": (0.0, SCALE_PRIOR)} if p["twist_scale"].vary else {}
+    smooth = _smoothed(rec) if model in OVERRUN_MODELS and np.isfinite(pitch) else None
     extra["priors"] = prior
 
     # ---- global stage on the thresholds -----------------------------------------------------
@@ -629,7 +657,8 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         best = grid_thresholds(model, rec, idx, p[gap_name].value if gap_name else 0.0,
                                grid_gap, p["twist_offset"].value, grid_off,
                                _offsets(p, rec.n_segments), p["twist_drift"].value,
-                               0.2 * yscale, p["twist_scale"].value, pitch)
+                               0.2 * yscale, p["twist_scale"].value, pitch,
+                               None if smooth is None else smooth[0])
         extra["grid"] = best
         if grid_gap and gap_name:
             p[gap_name].value = best["gap"]
@@ -645,7 +674,8 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     nfev = 0
     schedule: list[float] = []
     if model in ("backlash",) + OVERRUN_MODELS:
-        sub = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch)
+        sub = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch,
+                       smooth)
         sub.prior = prior
         gscale = max(p[gap_name].value, 0.1 * yscale) if gap_name else 0.1 * yscale
         for frac in ANNEAL:
@@ -659,12 +689,12 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
 
     # ---- polish: the hard law (lmfit on a subsample, Gauss-Newton on all samples) ----------
     t0 = _time.perf_counter()
-    psub = _Problem(model, rec, sigma, _subsample(n_all, POLISH_SAMPLES), slip, pitch)
+    psub = _Problem(model, rec, sigma, _subsample(n_all, POLISH_SAMPLES), slip, pitch, smooth)
     psub.prior = prior
     res = _minimize(psub, p, method, 400)
     nfev += res.nfev
     extra["nfev_polish"] = int(res.nfev)
-    full = _Problem(model, rec, sigma, None, slip, pitch)
+    full = _Problem(model, rec, sigma, None, slip, pitch, smooth)
     var_names = [n for n in res.params if res.params[n].vary and res.params[n].expr is None]
     full.prior = psub.prior
     p, covar, gn = _gauss_newton(full, res.params, var_names)
@@ -728,6 +758,28 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
             int(slip.segment.max()) + 1 if model == "slip" and slip is not None else 0),
         success=success, message="; ".join(messages) if messages else str(res.message),
         nfev=int(nfev), covar=covar, var_names=var_names, extra=extra)
+
+
+def _smoothed(rec: TwistRecord) -> tuple[np.ndarray, np.ndarray]:
+    """Twist and scale basis smoothed for the engagement memory (Savitzky-Golay, order 2,
+    ~7 ms window, per segment).
+
+    The memory follows the *lowest* twist of every overrun; on a noisy twist (recorded
+    angles) the running minimum picks the most negative noise sample and places every
+    re-engagement too early, biasing the free play by ~1 noise SD. A quadratic local fit is
+    exact at a parabolic minimum, so it removes the noise without shifting the minimum;
+    the smoothing is linear, so offset, drift and scale terms pass through unchanged.
+    """
+    win = max(5, 2 * round(0.007 * rec.rate) + 1)
+    ys = rec.twist.copy()
+    bs = np.zeros_like(ys) if rec.scale_basis is None else rec.scale_basis.copy()
+    for s in range(rec.n_segments):
+        m = np.flatnonzero(rec.segment == s)
+        if m.size > win:
+            ys[m] = savgol_filter(rec.twist[m], win, 2)
+            if rec.scale_basis is not None:
+                bs[m] = savgol_filter(rec.scale_basis[m], win, 2)
+    return ys, bs
 
 
 def _sub_record(rec: TwistRecord, idx: np.ndarray) -> TwistRecord:

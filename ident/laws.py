@@ -13,12 +13,18 @@ The hard laws are the project's physical forms (MODEL.md section 3), identical t
     ``τc + min(τc, τd)`` (mirrored below −γ0), i.e. ``T = relu(τc + min(τc, τd))``.
 ``overrun`` / ``freeplay-overrun``
     One-sided contact engaging at ``y = 0`` / ``y = γ0`` without a torque jump, with the same
-    rule on the positive flank only (the clutch never transmits negative torque). The
-    overrun clutch is the paper's ratchet with infinite pitch (no re-engagement memory).
+    rule on the positive flank only (the clutch never transmits negative torque), on
+    ``y − off`` with ``off`` the clutch's engagement angle (:func:`engagement_memory`: 0 for
+    the paper's pitch ∞; a sprag or a ratchet moves it after overruns).
 ``slip``
     Spring in series with a friction clutch of slip torque T_s:
     ``T = clip(spring(y) + τd, −T_s, T_s)``, with ``y`` the twist *relative to the current
-    stuck segment* (the accumulated slip removed; see :mod:`ident.characteristic`).
+    stuck segment* (the accumulated slip removed). The characteristic fit uses the physical
+    form given the detected stick/slip state instead (:func:`slip_stick_law`: unclipped
+    while stuck, up to a breakaway torque above T_s; ±T_s while slipping).
+
+:func:`residual_kernel` fuses the nuisance twist terms, the engagement memory and the law
+into one compiled pass over the samples (the characteristic fit's residual).
 
 The **smoothed** laws (``eps > 0``, a width in rad) replace ``relu(x)`` by
 ``(x + √(x² + w²))/2`` and ``min(a, b)`` by ``(a + b − √((a − b)² + w²))/2``, with ``w = eps``
@@ -65,30 +71,70 @@ def _spring(d: float, k: float, k1: float) -> float:
     return k * d + 0.5 * k1 * d * abs(d)
 
 
+@njit(cache=True, inline="always")
+def _law1(code: int, k: float, c: float, gap: float, k1: float, ts: float, w: float,
+          wt: float, u: float, ydm: float) -> float:
+    td = c * ydm
+    if code == 0 or code == 5:
+        t = _spring(u, k, k1) + td
+    elif code == 1:
+        dp = _relu(u - gap, w)
+        dn = _relu(-u - gap, w)
+        tp = _spring(dp, k, k1)
+        tn = _spring(dn, k, k1)
+        t = _relu(tp + _min(tp, td, wt), wt) - _relu(tn + _min(tn, -td, wt), wt)
+    elif code == 2 or code == 3:
+        g = gap if code == 3 else 0.0
+        tp = _spring(_relu(u - g, w), k, k1)
+        t = _relu(tp + _min(tp, td, wt), wt)
+    else:
+        t = _spring(u, k, k1) + td
+        t = -_min(-_min(t, ts, wt), ts, wt)
+    return t
+
+
 @njit(cache=True)
 def _torque_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: float,
                    eps: float, y: np.ndarray, yd: np.ndarray, out: np.ndarray) -> None:
     w = eps
     wt = abs(k) * eps
     for i in range(y.size):
-        u = y[i]
-        td = c * yd[i]
-        if code == 0 or code == 5:
-            t = _spring(u, k, k1) + td
-        elif code == 1:
-            dp = _relu(u - gap, w)
-            dn = _relu(-u - gap, w)
-            tp = _spring(dp, k, k1)
-            tn = _spring(dn, k, k1)
-            t = _relu(tp + _min(tp, td, wt), wt) - _relu(tn + _min(tn, -td, wt), wt)
-        elif code == 2 or code == 3:
-            g = gap if code == 3 else 0.0
-            tp = _spring(_relu(u - g, w), k, k1)
-            t = _relu(tp + _min(tp, td, wt), wt)
-        else:
-            t = _spring(u, k, k1) + td
-            t = -_min(-_min(t, ts, wt), ts, wt)
-        out[i] = t
+        out[i] = _law1(code, k, c, gap, k1, ts, w, wt, y[i], yd[i])
+
+
+@njit(cache=True)
+def residual_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: float,
+                    eps: float, drift: float, scale: float, offsets: np.ndarray,
+                    pitch: float, y0: np.ndarray, yd: np.ndarray, t: np.ndarray,
+                    seg: np.ndarray, b: np.ndarray, bd: np.ndarray, ys: np.ndarray,
+                    bs: np.ndarray, tq: np.ndarray, inv_sigma: float, r: np.ndarray,
+                    pred: np.ndarray, mem: np.ndarray) -> None:
+    """Fused equation-error residual ``(T − T_model)/σ`` of the non-slip models, one pass.
+
+    The modelled twist ``y0 + offsets[seg] + drift·t + scale·b`` and rate
+    ``yd + drift + scale·bd`` go through the overrun clutch's engagement memory (pitch
+    finite; tracked on the smoothed twist ``ys + offsets[seg] + drift·t + scale·bs``) and
+    the law of ``code``; writes the residual, the prediction and the memory.
+    """
+    w = eps
+    wt = abs(k) * eps
+    track = pitch < 1e300
+    o = 0.0
+    for i in range(y0.size):
+        nu = offsets[seg[i]] + drift * t[i]
+        y = y0[i] + nu + scale * b[i]
+        ydm = yd[i] + drift + scale * bd[i]
+        if track:
+            uu = ys[i] + nu + scale * bs[i] - o
+            if pitch == 0.0:
+                if uu < 0.0:
+                    o += uu
+            elif uu < -pitch:
+                o -= pitch * math.floor(-uu / pitch)
+            mem[i] = o
+        tm = _law1(code, k, c, gap, k1, ts, w, wt, y - o, ydm)
+        pred[i] = tm
+        r[i] = (tq[i] - tm) * inv_sigma
 
 
 def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,

@@ -77,9 +77,10 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def plateau_level(torque: np.ndarray, sigma: float) -> float:
     """Level of the sharpest density peak in the upper half of ``|T|``, N·m.
 
-    The histogram (bins of one noise SD) is compared with a local baseline, the median of
-    the bins 4 to 25 bins either side: a plateau is a spike a few noise SDs wide on top of
-    the smooth density of the stuck motion (whose bulk, e.g. near the mean load, is broad).
+    The histogram (bins of one noise SD) is divided by a local baseline, the median of the
+    bins 4 to 25 bins either side: a plateau is a spike a few noise SDs wide standing well
+    above the density of the stuck motion around it (whose bulk, e.g. near the mean load,
+    is broad and lumpy, but not several times denser than its own neighbourhood).
     """
     a = np.abs(torque)
     top = a[a >= np.percentile(a, 50.0)]
@@ -93,7 +94,10 @@ def plateau_level(torque: np.ndarray, sigma: float) -> float:
     for i in range(nb):
         j = i + 25
         base[i] = np.median(np.concatenate((pad[j - 25:j - 3], pad[j + 4:j + 26])))
-    i = int(np.argmax(hs - base))
+    # relative height: the bulk of a random-load record is lumpy on the noise scale, but
+    # a plateau stands several times above its neighbourhood
+    floor = max(5.0, 0.05 * float(np.median(hs)))
+    i = int(np.argmax(hs / np.maximum(base, floor)))
     centre = 0.5 * (edges[i] + edges[i + 1])
     near = top[np.abs(top - centre) < 4.0 * sigma + w]
     return float(np.median(near)) if near.size else centre
@@ -178,7 +182,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
     runs = [(a, b) for a, b in _runs(near) if b - a >= min_run]
     # boundaries: NaN segments always; candidate slip runs until rejected
     nan_start = np.flatnonzero(np.diff(rec.segment) != 0) + 1
-    for _ in range(5):
+    def segmentation(runs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray, int]:
         slipping = np.zeros(tq.size, dtype=bool)
         inc = np.zeros(tq.size, dtype=np.int64)
         for a, b in runs:
@@ -186,13 +190,17 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
             if b < tq.size:
                 inc[b] += 1
         inc[nan_start] += 1
-        seg = np.cumsum(inc)
         # compact the segment ids
-        _, seg = np.unique(seg, return_inverse=True)
-        n_seg = int(seg.max()) + 1
+        _, seg = np.unique(np.cumsum(inc), return_inverse=True)
+        return slipping, seg, int(seg.max()) + 1
+
+    for it in range(6):
+        slipping, seg, n_seg = segmentation(runs)
         stuck = ~slipping
         k, c, d, e, off = _fit_stuck(rec, seg, stuck, n_seg, vary_drift, drift, vary_scale)
         if k <= 0:
+            break
+        if it == 5:
             break
         tol = 5.0 * sigma / k
         keep = []
@@ -205,6 +213,29 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         if keep == runs:
             break
         runs = keep
+    if runs and k > 0:
+        # trim the edges of every run that the ±4σ band took in while the clutch stuck: at
+        # the start, samples whose stuck law (the segment's offset) stays below the plateau
+        # (the torque still rising onto it); at the end, samples that fell more than 2σ below
+        # it (re-stuck, the torque leaving the plateau) — they would bias T_s low
+        yy = rec.twist + d * rec.time
+        yyd = rec.twist_rate + d
+        if vary_scale and rec.scale_basis is not None and rec.scale_rate is not None:
+            yy = yy + e * rec.scale_basis
+            yyd = yyd + e * rec.scale_rate
+        lvl = float(np.median(np.abs(tq[slipping])))
+        trimmed = []
+        for a, b in runs:
+            sg = 1.0 if tq[a:b].mean() >= 0 else -1.0
+            o = off[seg[a]]
+            while a < b - 1 and sg * (k * (yy[a] + o) + c * yyd[a]) < lvl:
+                a += 1
+            while b > a + 1 and sg * tq[b - 1] < lvl - 2.0 * sigma:
+                b -= 1
+            trimmed.append((a, b))
+        runs = [(a, b) for a, b in trimmed if b - a >= 2]
+        slipping, seg, n_seg = segmentation(runs)
+        k, c, d, e, off = _fit_stuck(rec, seg, ~slipping, n_seg, vary_drift, drift, vary_scale)
     events = [(float(rec.time[a]), float(rec.time[b - 1])) for a, b in runs]
     sign = np.zeros(tq.size)
     if runs:

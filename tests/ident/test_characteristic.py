@@ -185,3 +185,47 @@ def test_nan_run_raise_and_omit() -> None:
 def test_unknown_model() -> None:
     with pytest.raises(IdentificationError, match="unknown model"):
         fit_characteristic(record("linear"), "magic")
+
+
+def test_hardening_coefficient_is_bounded_at_zero() -> None:
+    # softening is not in the model set: on linear data k1 sits at 0 and linear wins by BIC
+    tab = record("linear")
+    hard = fit_characteristic(tab, "hardening")
+    lin = fit_characteristic(tab, "linear")
+    assert hard.params["k1"].min == 0.0 and hard.params["k1"].value >= 0.0
+    assert lin.bic < hard.bic
+
+
+def test_intervals_cover_truth_with_sensor_mismatch() -> None:
+    # a 0.2 % speed_in scale error: the drift carries its mean-speed part, twist_scale the
+    # rest (ε·∫(ω_in − ω̄)dt); the 95 % intervals must cover k and c, and the scale is found
+    for seed in (1, 2):
+        tab = record("linear", seed=seed)
+        out = fit_characteristic(tab, "linear")
+        for name, true in (("k", K_TRUE), ("c", C_TRUE)):
+            q = out.params[name]
+            assert q.stderr is not None
+            assert abs(q.value - true) <= 1.96 * q.stderr, (seed, name, q.value, q.stderr)
+        assert out.params["twist_scale"].value == pytest.approx(-2e-3 / 1.002, abs=5e-4)
+
+
+def test_breakaway_tied_to_slip_torque_without_peak() -> None:
+    out = fit_characteristic(record("slip"), "slip")
+    q = out.params["breakaway_torque"]
+    assert q.expr == "slip_torque" and q.value == out.params["slip_torque"].value
+
+
+def test_pitch_override_and_identifiability() -> None:
+    # char_records' clutches have pitch ∞; with speeds only the free play is then not
+    # identifiable whatever the fit picks, and a given pitch is used as is
+    tab = record("freeplay-overrun")
+    p = lmfit.Parameters()
+    p.add("pitch", value=float("inf"), vary=False)
+    out = fit_characteristic(tab, "freeplay-overrun", params=p)
+    assert out.params["pitch"].value == float("inf") and "pitch_candidates" not in out.extra
+    assert not out.success and np.isnan(out.params["freeplay"].value)
+    auto = fit_characteristic(tab, "overrun")
+    assert [c["pitch"] for c in auto.extra["pitch_candidates"]] == [float("inf"), 0.0]
+    assert auto.params["pitch"].value == float("inf")
+    # pitch is ignored by models without an overrun clutch (one params for model="auto")
+    assert fit_characteristic(record("linear"), "linear", params=p).success

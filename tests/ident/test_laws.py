@@ -75,3 +75,29 @@ def test_contact_never_pulls(y: float, yd: float, gap: float) -> None:
 def test_unknown_model() -> None:
     with pytest.raises(ValueError, match="unknown model"):
         torque_law("nope", np.zeros(2), np.zeros(2), k=1.0, c=0.0)
+
+
+@pytest.mark.parametrize("pitch", [0.0, 0.02, float("inf")])
+def test_engagement_memory_follows_simulator_update(pitch: float) -> None:
+    from ident.laws import engagement_memory
+
+    y = 0.05 * np.sin(np.linspace(0.0, 20.0, 2000)) + np.linspace(0.0, -0.1, 2000)
+    got = engagement_memory(y, pitch)
+    o, ref = 0.0, np.empty_like(y)
+    for i, yi in enumerate(y):  # sim.kernel's discrete update after every step
+        u = yi - o
+        if pitch == 0.0 and u < 0.0:
+            o += u
+        elif 0.0 < pitch < float("inf") and u < -pitch:
+            o -= pitch * np.floor(-u / pitch)
+        ref[i] = o
+    np.testing.assert_allclose(got, ref, atol=1e-15)
+
+
+def test_slip_stick_law() -> None:
+    from ident.laws import slip_stick_law
+
+    z, yd = _samples()
+    sign = np.where(z > 0.05, 1.0, np.where(z < -0.05, -1.0, 0.0))
+    got = slip_stick_law(z, yd, sign, k=K, c=C, slip_torque=TS)
+    np.testing.assert_allclose(got, np.where(sign != 0, sign * TS, K * z + C * yd))
