@@ -207,19 +207,50 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     else:
         best = select_model(ok)
     out = outs[best]
-    if estimator == "auto" and "load_torque" in table.columns:
-        start = {k: p.value for k, p in out.params.items()}
-        try:
-            dyn = _run("dynamic", table, best, driveline, params, method, start)
-            if dyn.success:
-                out = dyn
-        except IdentificationError:
-            pass
+    if estimator == "auto" and "load_torque" in table.columns and driveline is None:
+        out = _add_inertias(table, out, best, params, method)
     t_fit = time.perf_counter()
     res = _result(table, out, best, driveline, cands if model == "auto" else [],
                   operating_point, {"select_s": t_sel - t0, "fit_s": t_fit - t0})
     res.trimmed_samples = trimmed
     return res
+
+
+def _add_inertias(table: pd.DataFrame, out: EstimatorOutput, model: str,
+                  params: lmfit.Parameters | None, method: str) -> EstimatorOutput:
+    """Estimate the inertias with the dynamic fit, the shaft and element parameters held at
+    the characteristic fit's values (the equation-error fit measures the torque law
+    directly, and is the more accurate of the two for it; the output-error fit adds what
+    only the motion shows: the inertias). The inertia estimates, with their standard errors,
+    are added to the characteristic result; if the dynamic fit fails, the result says why
+    in ``extra["inertia_fit"]`` and carries no inertias.
+    """
+    fixed = lmfit.Parameters()
+    for name, p in out.params.items():
+        if name.startswith("twist_") or name == "overrun":
+            continue
+        fixed.add(name, value=p.value, vary=False)
+    if params is not None:
+        for name, p in params.items():
+            if name in ("I1", "I2"):
+                fixed[name] = p
+    try:
+        dyn = _run("dynamic", table, model, None, fixed, method,
+                   {k: p.value for k, p in out.params.items()})
+    except IdentificationError as exc:
+        out.extra["inertia_fit"] = f"not estimated: {exc}"
+        return out
+    if not dyn.success:
+        out.extra["inertia_fit"] = f"not estimated: {dyn.message}"
+        return out
+    for name in ("I1", "I2"):
+        if name in dyn.params and dyn.params[name].vary:
+            src = dyn.params[name]
+            out.params.add(name, value=src.value, vary=True, min=src.min, max=src.max)
+            out.params[name].stderr = src.stderr
+    out.extra["inertia_fit"] = "dynamic fit with the characteristic parameters held"
+    out.estimator = "characteristic+dynamic"
+    return out
 
 
 def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
