@@ -28,6 +28,10 @@ from pipelines.batch.job import warm_worker
 DASK_MISSING = ("the Dask back end needs dask.distributed, which is not installed: "
                 "pip install 'ptoid[dask]' (or pip install 'dask[distributed]')")
 
+#: thread-pool sizes set to 1 in local worker processes (unless already set)
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+               "NUMBA_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+
 
 class InlineExecutor(Executor):
     """Runs each submitted call at once in this process (``--workers 0``)."""
@@ -128,9 +132,19 @@ def open_backend(*, workers: int | None = None, scheduler: str | None = None,
     if max_workers_needed is not None:
         n = max(1, min(n, max_workers_needed))
     ctx = mp.get_context(os.environ.get("PTOID_MP_START", "spawn"))
+    # one BLAS/OpenMP/numba thread per worker process (as Dask does): n processes on n
+    # cores, not n × cores threads fighting for them; the user's own settings win
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    for k in THREAD_VARS:
+        os.environ.setdefault(k, "1")
     ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_init,
                              initargs=(warm_args,))
     try:
         yield Backend(ex, "local", n, f"local process pool, {n} worker(s)")
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
