@@ -303,7 +303,9 @@ def run_case(rec: Path, ref: Reference, tolerances: dict[str, Tolerance],
 
 def write_expected(cr: CaseResult) -> Path:
     """``RECORDING.expected.json`` from a case's current fit."""
-    keep = {k: v for k, v in cr.fitted.items() if not k.startswith("twist_")}
+    # non-finite values (an overrun clutch's infinite pitch) as strings: float() reads them
+    keep = {k: (v if math.isfinite(v) else str(v)) for k, v in cr.fitted.items()
+            if not k.startswith("twist_")}
     doc = {"ptoid_expected": 1, "recording": cr.recording.name, "model": cr.model,
            "values": keep,
            "inertias": list(cr.reference.inertias) if cr.reference.inertias else None,

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _batch_data import GOOD, ROOT, copy_recordings
 
 from pipelines.batch import run_batch
 from pipelines.batch.progress import Progress
 from pipelines.batch.summary import build_table, render_html, robust_z
 from pipelines.cli.main import main
-from tests.batch.conftest import GOOD, ROOT, copy_recordings
 
 PY = sys.executable
 
@@ -39,7 +39,7 @@ def test_corrupt_among_good_then_resume(recs: Path, tmp_path: Path,
     assert sorted(df["name"]) == sorted([*GOOD, "corrupt.blf"])
     st = dict(zip(df["name"], df["status"], strict=True))
     assert st.pop("corrupt.blf") == "error" and set(st.values()) == {"ok"}
-    err = df.set_index("name").loc["corrupt.blf", "error"]
+    err = str(df.set_index("name").loc["corrupt.blf", "error"])
     assert "cut short" in err or "ends at byte" in err
     csv = pd.read_csv(out / "summary.csv")
     assert list(csv["name"]) == list(df["name"])
