@@ -273,8 +273,12 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
     try:
         i1, i2, src = _inertias(out, driveline)
         d = fitted_driveline(values, model, i1, i2)
-        y0 = values.get("twist_offset")
-        twist = None if y0 is None or model != "hardening" else np.array([abs(y0)])
+        # the small-signal stiffness at the operating point: the static twist that carries
+        # the record's mean torque (it matters for the hardening spring only)
+        twist = None
+        if model == "hardening":
+            mean_t = float(np.nanmean(table["torque"].to_numpy(dtype=float)))
+            twist = np.array([d.shafts[0].static_twist(mean_t)])
         m = modal_analysis(d, operating_twist=twist)
         res.natural_frequencies = [float(x) for x in m.natural_frequencies]
         res.damping_ratios = [float(x) for x in m.damping_ratios]

@@ -146,8 +146,13 @@ def integrate_trapezoid(rate_signal: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
+#: default cut-off of the twist-rate low-pass, Hz (p.t.o. driveline modes: 1-10 Hz)
+RATE_LOWPASS_HZ = 40.0
+
+
 def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
                       nan_policy: NanPolicy = "raise", lowpass: float | None = None,
+                      rate_lowpass: float | None = RATE_LOWPASS_HZ,
                       name: str = "signal table") -> TwistRecord:
     """Twist and twist rate of the shaft from a signal table.
 
@@ -163,6 +168,13 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
     lowpass : float, optional
         Cut-off of a zero-phase 4th-order Butterworth low-pass applied to the torque and the
         twist rate alike, Hz (per segment). ``None`` filters nothing.
+    rate_lowpass : float or None
+        Cut-off of a zero-phase low-pass applied to the twist rate only, Hz (default
+        :data:`RATE_LOWPASS_HZ`; ``None`` or above 0.4 × the sample rate: no filter). The
+        twist rate is the regressor of the damping: white speed-sensor noise on it biases c
+        low by the noise-to-signal variance ratio (errors in variables, about −0.3 % with
+        the synthetic sensors). Driveline modes lie well below the cut-off, so the filter
+        removes noise, not signal; the torque (the fitted quantity) is left unfiltered.
     name : str
         Name used in messages.
 
@@ -225,6 +237,9 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
     w_in = table["speed_in"].to_numpy(dtype=float) if has_speeds else None
     segments = []
     sos = None
+    rate_sos = None
+    if rate_lowpass is not None and 0 < rate_lowpass < 0.4 * rate:
+        rate_sos = butter(4, rate_lowpass, fs=rate, output="sos")
     if lowpass is not None:
         if not 0 < lowpass < 0.5 * rate:
             raise IdentificationError(f"lowpass must lie in (0, {0.5 * rate:g}) Hz (the Nyquist "
@@ -255,6 +270,10 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
                 wb = sosfiltfilt(sos, wb)
             parts_b.append(integrate_trapezoid(wb, dt))
             parts_bd.append(np.asarray(wb, dtype=float))
+        if rate_sos is not None and b - a > 27:
+            # the twist above comes from the unfiltered rate; only the damper's regressor
+            # is smoothed
+            yd = sosfiltfilt(rate_sos, yd)
         parts_t.append(tt)
         parts_T.append(np.asarray(tq, dtype=float))
         parts_y.append(y)
