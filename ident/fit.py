@@ -61,6 +61,8 @@ def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 
 #: simplest first: on (near) ties of BIC the simpler model is preferred
 SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
+#: a fit that explains less of the torque than this (NRMSE fit %) is not reported as a success
+ADEQUATE_FIT_PERCENT = 70.0
 #: BIC differences below this are not evidence for the more complex model (Kass & Raftery)
 BIC_TIE = 2.0
 
@@ -269,6 +271,14 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
                     message=out.message, fit_percent=fp, aic=out.aic, bic=out.bic,
                     n_data=out.n_data, residual_acf=acf, disengaged=dis, slipping=slip,
                     candidates=cands, timing_s=timing)
+    worst = min(fp.values()) if fp else float("nan")
+    if res.success and np.isfinite(worst) and worst < ADEQUATE_FIT_PERCENT:
+        res.success = False
+        res.message = (f"the {model} model explains only {worst:.0f} % of the measured "
+                       f"torque (fit below {ADEQUATE_FIT_PERCENT:.0f} %): the record shows an "
+                       "effect no candidate model covers (e.g. a Hooke's joint's kinematic "
+                       "excitation) or the channels do not belong together; the parameters "
+                       "are not reliable")
     values = {k: v.value for k, v in pe.items()}
     try:
         i1, i2, src = _inertias(out, driveline)
