@@ -28,6 +28,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "I2": ("kg·m²", "referred machine-side inertia"),
     "twist_offset": ("rad", "static deflection: twist at t = 0 not seen by speed integration"),
     "twist_drift": ("rad/s", "drift of the integrated twist (speed-sensor mismatch)"),
+    "twist_scale": ("", "relative scale error of the drive-side speed sensor"),
+    "pitch": ("rad", "ratchet tooth pitch of the overrun clutch (0 sprag, inf memory)"),
 }
 
 #: the candidate models (element sets) and the element parameters each one adds
