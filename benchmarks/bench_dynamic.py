@@ -105,6 +105,15 @@ def errors(values: dict[str, float]) -> dict[str, float]:
 
 
 def main() -> None:
+    """Run the benchmark (``--full-baseline`` runs the baseline to convergence however long)."""
+    import argparse
+
+    global BASELINE_BUDGET_S
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full-baseline", action="store_true",
+                    help="run the baseline to convergence (about 10 minutes)")
+    if ap.parse_args().full_baseline:
+        BASELINE_BUDGET_S = float("inf")
     tab = recording()
     start = start_values()
     # warm-up (numba compilation is cached on disk; exclude it from the timing anyway)
