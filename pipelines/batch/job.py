@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from pipelines.batch.files import STATE_DIR, swap_in, write_bytes, write_json
+from pipelines.report.io import csv_bytes
 
 #: bump when the job's outputs change meaning: every recording is redone
 JOB_VERSION = 1
@@ -259,8 +260,7 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
                  "summary": row})
     write_bytes(folder / "result.json", json.dumps(doc, indent=1, allow_nan=False).encode(),
                 fsync=False)
-    write_bytes(folder / "cycles.csv", cycles.to_frame().to_csv(index=False).encode(),
-                fsync=False)
+    write_bytes(folder / "cycles.csv", csv_bytes(cycles.to_frame()), fsync=False)
     t4 = time.perf_counter()
     return clean(row), {"ingest_s": t1 - t0, "fit_s": t2 - t1, "fatigue_s": t3 - t2,
                         "write_s": t4 - t3}
