@@ -184,7 +184,7 @@ class ReportResult:
         if f is not None:
             ps = []
             for p in f.parameters.values():
-                if p.name.startswith("twist_"):
+                if p.name.startswith("twist_") or not p.vary:
                     continue
                 ci = f" [{p.ci95[0]:.4g}, {p.ci95[1]:.4g}]" if p.ci95 else ""
                 ps.append(f"{p.name} = {p.value:.4g}{ci} {p.unit}".rstrip())
