@@ -63,6 +63,8 @@ def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
 #: a fit that explains less of the torque than this (NRMSE fit %) is not reported as a success
 ADEQUATE_FIT_PERCENT = 70.0
+#: largest reduced χ² (noise-scaled residuals) of the inertia fit that is accepted
+MAX_REDUCED_CHI2 = 5.0
 #: BIC differences below this are not evidence for the more complex model (Kass & Raftery)
 BIC_TIE = 2.0
 
@@ -245,6 +247,15 @@ def _add_inertias(table: pd.DataFrame, out: EstimatorOutput, model: str,
     if not dyn.success:
         out.extra["inertia_fit"] = f"not estimated: {dyn.message}"
         return out
+    red = dyn.chisqr / max(dyn.n_data - dyn.n_free, 1)
+    if red > MAX_REDUCED_CHI2:
+        # residuals are scaled by the channels' noise: far above 1 the simulation does not
+        # reproduce the record with these parameters (e.g. an overrun clutch whose memory
+        # the simulation does not share), and its inertia would be a confident wrong number
+        out.extra["inertia_fit"] = (
+            f"not estimated: the dynamic fit with the characteristic parameters does not "
+            f"reproduce the record (reduced χ² = {red:.3g}, residuals in noise units)")
+        return out
     for name in ("I1", "I2"):
         if name in dyn.params and dyn.params[name].vary:
             src = dyn.params[name]
@@ -296,7 +307,9 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
         if operating_point and model != "linear" and res.success:
             res.effective_resonance = _effective_resonance(table, d)
     except IdentificationError as exc:
-        res.inertia_source = str(exc)
+        note = out.extra.get("inertia_fit", "")
+        res.inertia_source = f"{exc}" + (f" (inertia fit {note})" if str(note).startswith(
+            "not estimated") else "")
     try:
         est = h1_modal(table) if "load_torque" in table.columns else output_only(table)
         res.data_estimate = est.to_dict()
