@@ -39,7 +39,8 @@ def parameter_estimates(out: EstimatorOutput) -> dict[str, ParameterEstimate]:
     """Estimates with 95 % intervals from an estimator's lmfit parameters."""
     res = {}
     for name, p in out.params.items():
-        se = None if p.stderr is None or not np.isfinite(p.stderr) else float(p.stderr)
+        se = (None if not p.vary or p.stderr is None or not np.isfinite(p.stderr)
+              else float(p.stderr))
         ci = (float(p.value) - Z95 * se, float(p.value) + Z95 * se) if se is not None else None
         res[name] = ParameterEstimate(name, float(p.value), se, ci, unit_of(name),
                                       bool(p.vary))

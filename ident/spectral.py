@@ -141,6 +141,8 @@ def h1_modal(table: pd.DataFrame, *, fmin: float = 0.3, fmax: float | None = Non
                         bounds=([0.3 * wn0, 1e-4, -np.inf, -np.inf],
                                 [3 * wn0, 0.9, np.inf, np.inf]), x_scale="jac")
     wn, z = float(sol.x[0]), float(sol.x[1])
+    if z <= 2e-4 or z >= 0.89:  # at a bound: the damping is not resolved by the data
+        z = float("nan")
     return SpectralEstimate("H1", wn / (2 * np.pi), z, f, h, coh, float(f[1] - f[0]))
 
 
@@ -223,4 +225,8 @@ def output_only(table: pd.DataFrame, *, channel: str = "auto", fmin: float = 0.3
                         bounds=([0.5 * wn0, 1e-4, -np.inf], [1.6 * wn0, 0.9, np.inf]))
     fn = float(sol.x[0] / (2 * np.pi))
     zeta = float(sol.x[1])
+    if zeta <= 2e-4 or zeta >= 0.89:
+        # at a bound of the fit: the peak's width is not resolved (a line narrower than the
+        # resolution, or a non-linear record's response): report no damping, not the bound
+        zeta = float("nan")
     return SpectralEstimate("output-only", fn, zeta, f, p, None, df)
