@@ -12,7 +12,7 @@ from __future__ import annotations
 import gzip
 import os
 from collections.abc import Callable, Iterator
-from typing import IO, cast
+from typing import IO, NamedTuple, cast
 
 import numpy as np
 
@@ -171,8 +171,57 @@ class CanLogReader:
         self.report.damage = (self.report.damage + "; " if self.report.damage else "") + what
 
 
+#: first timestamps at or after 1990-01-01 are taken as absolute UTC (python-can's BLF test)
+UNIX_EPOCH_GUESS_NS = 631152000 * 10**9
+
+
+class ScanOutputs(NamedTuple):
+    """Preallocated outputs of a compiled line scanner for one text block."""
+
+    ts: np.ndarray
+    chan: np.ndarray
+    coff: np.ndarray
+    ident: np.ndarray
+    flags: np.ndarray
+    dlc: np.ndarray
+    data: np.ndarray
+    g_line: np.ndarray
+    g_off: np.ndarray
+
+
+#: ``scan(block, line0, outputs) -> (frames, skipped lines, garbled lines)``
+BlockScanner = Callable[[np.ndarray, int, ScanOutputs], tuple[int, int, int]]
+
+
 class TextLogReader(CanLogReader):
     """Base of the line-oriented formats: feeds blocks of whole lines to a scanner."""
+
+    def _scanned_blocks(self, scan: BlockScanner
+                        ) -> Iterator[tuple[np.ndarray, int, ScanOutputs]]:
+        """Run a format's scanner over every text block: (block, frames, outputs).
+
+        Skipped lines are counted and garbled lines reported (or raised) here, once for all
+        the text formats.
+        """
+        for block, offset, line0, last in self._text_blocks():
+            nl = line_count(block)
+            ts, chan, coff, ident, flags, dlc, data = _scan.new_outputs(nl)
+            out = ScanOutputs(ts, chan, coff, ident, flags, dlc, data,
+                              np.zeros(nl, np.int64), np.zeros(nl, np.int64))
+            n, nskip, ng = scan(block, line0, out)
+            self.report.skipped_lines += nskip
+            if ng:
+                self._handle_garbled(block, offset, line0, last, out.g_line, out.g_off, ng)
+            yield block, n, out
+
+    def _guess_absolute(self, ts: np.ndarray, n: int) -> None:
+        """Mark the times absolute when the file's first timestamp looks like Unix time
+        (decided once, on the first block that holds a frame)."""
+        if n and not getattr(self, "_epoch_checked", False):
+            self._epoch_checked = True
+            if ts[0] >= UNIX_EPOCH_GUESS_NS:
+                self.absolute = True
+                self.report.start_time_ns = int(ts[0])
 
     def _text_blocks(self) -> Iterator[tuple[np.ndarray, int, int, bool]]:
         """(bytes as uint8, byte offset of the block, number of its first line, is_last).

@@ -26,12 +26,11 @@ from numba import njit
 from pipelines.io.frames import FrameTable
 
 from . import _scan
-from ._base import TextLogReader, line_count
+from ._base import ScanOutputs, TextLogReader
 from ._scan import F_ERROR, F_EXT, F_FD, F_REMOTE, HEXVAL, fnv, parse_hex, parse_num, skip_ws
 
 #: Timestamps from this time on (1990-01-01, ns) are taken as Unix time (as python-can's BLF
 #: writer decides).
-UNIX_EPOCH_GUESS_NS = 631152000 * 10**9
 
 
 @njit(cache=True)
@@ -146,21 +145,13 @@ class CandumpReader(TextLogReader):
     format_name = "candump -L"
 
     def _blocks(self) -> Iterator[FrameTable]:
-        first = True
-        for block, offset, line0, last in self._text_blocks():
-            nl = line_count(block)
-            ts, chan, coff, ident, flags, dlc, data = _scan.new_outputs(nl)
-            g_line = np.zeros(nl, np.int64)
-            g_off = np.zeros(nl, np.int64)
-            n, nskip, ng = scan(block, ts, chan, coff, ident, flags, dlc, data, g_line, g_off)
-            self.report.skipped_lines += nskip
-            if ng:
-                self._handle_garbled(block, offset, line0, last, g_line, g_off, ng)
-            if n and first:
-                first = False
-                if ts[0] >= UNIX_EPOCH_GUESS_NS:
-                    self.absolute = True
-                    self.report.start_time_ns = int(ts[0])
+        def run(b: np.ndarray, _line0: int, o: ScanOutputs) -> tuple[int, int, int]:
+            return scan(b, o.ts, o.chan, o.coff, o.ident, o.flags, o.dlc, o.data, o.g_line,
+                        o.g_off)
+
+        for block, n, o in self._scanned_blocks(run):
+            self._guess_absolute(o.ts, n)
+            ts, chan, coff, ident, flags, dlc, data = o[:7]
 
             def name_of(key: int, row: int, _b: np.ndarray = block,
                         _c: np.ndarray = coff) -> str:

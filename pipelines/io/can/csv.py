@@ -19,9 +19,8 @@ from numba import njit
 from pipelines.io.frames import FrameTable
 
 from . import _scan
-from ._base import TextLogReader, line_count
+from ._base import ScanOutputs, TextLogReader
 from ._scan import F_ERROR, F_EXT, F_REMOTE, parse_hex, parse_num
-from .candump import UNIX_EPOCH_GUESS_NS
 
 B64 = np.full(256, -1, dtype=np.int8)
 for _i, _c in enumerate(b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"):
@@ -147,20 +146,12 @@ class CSVReader(TextLogReader):
     format_name = "python-can CSV"
 
     def _blocks(self) -> Iterator[FrameTable]:
-        first = True
-        for block, offset, line0, last in self._text_blocks():
-            nl = line_count(block)
-            ts, chan, _coff, ident, flags, dlc, data = _scan.new_outputs(nl)
-            g_line = np.zeros(nl, np.int64)
-            g_off = np.zeros(nl, np.int64)
-            n, nskip, ng = scan(block, line0 == 1, ts, ident, flags, dlc, data, g_line, g_off)
-            self.report.skipped_lines += nskip
-            if ng:
-                self._handle_garbled(block, offset, line0, last, g_line, g_off, ng)
-            if n and first:
-                first = False
-                if ts[0] >= UNIX_EPOCH_GUESS_NS:
-                    self.absolute = True
-                    self.report.start_time_ns = int(ts[0])
+        def run(b: np.ndarray, line0: int, o: ScanOutputs) -> tuple[int, int, int]:
+            return scan(b, line0 == 1, o.ts, o.ident, o.flags, o.dlc, o.data, o.g_line,
+                        o.g_off)
+
+        for _block, n, o in self._scanned_blocks(run):
+            self._guess_absolute(o.ts, n)
+            ts, chan, _coff, ident, flags, dlc, data = o[:7]
             idx = self._channel_index(chan[:n], lambda key, row: "0")
             yield self._table(n, ts, idx, ident, flags, dlc, data)

@@ -26,7 +26,7 @@ from numba import njit
 from pipelines.io.frames import FrameTable
 
 from . import _scan
-from ._base import TextLogReader, line_count
+from ._base import ScanOutputs, TextLogReader
 from ._scan import F_EXT, F_FD, F_REMOTE, HEXVAL, parse_hex, parse_num, skip_ws, tok_end
 
 MAXTOK = 80
@@ -254,16 +254,12 @@ class TRCReader(TextLogReader):
     def _blocks(self) -> Iterator[FrameTable]:
         version, cols = self._header()
         start = self.report.start_time_ns or 0
-        for block, offset, line0, last in self._text_blocks():
-            nl = line_count(block)
-            ts, chan, _coff, ident, flags, dlc, data = _scan.new_outputs(nl)
-            g_line = np.zeros(nl, np.int64)
-            g_off = np.zeros(nl, np.int64)
-            n, nskip, ng = scan(block, version, cols, ts, chan, ident, flags, dlc, data,
-                                g_line, g_off)
-            self.report.skipped_lines += nskip
-            if ng:
-                self._handle_garbled(block, offset, line0, last, g_line, g_off, ng)
+        def run(b: np.ndarray, _line0: int, o: ScanOutputs) -> tuple[int, int, int]:
+            return scan(b, version, cols, o.ts, o.chan, o.ident, o.flags, o.dlc, o.data,
+                        o.g_line, o.g_off)
+
+        for _block, n, o in self._scanned_blocks(run):
+            ts, chan, _coff, ident, flags, dlc, data = o[:7]
             if start:
                 ts[:n] += start
             idx = self._channel_index(chan[:n], lambda key, row: str(key - 1))
