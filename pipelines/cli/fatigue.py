@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -44,14 +43,10 @@ import numpy as np
 import pandas as pd
 
 from ident import fatigue as F
-from sim.errors import PtoidError
+from pipelines.fatigue_files import FatigueInputError, load_sn_curve, plot_fatigue
 
 RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mdf", ".mcap")
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
-
-
-class FatigueInputError(PtoidError, ValueError):
-    """The input file, channel or S-N curve of ``ptoid fatigue`` is unusable."""
 
 
 def register(subparsers: Any) -> None:
@@ -142,48 +137,6 @@ def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.nd
     return col.to_numpy(float), time
 
 
-def _load_curve(path: str) -> tuple[F.SNCurve, dict[str, Any]]:
-    p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise FatigueInputError(f"{p}: invalid TOML: {exc}") from None
-    if "sn_curve" not in doc:
-        raise FatigueInputError(f"{p}: missing table [sn_curve] (see docs/fatigue.md)")
-    try:
-        curve = F.SNCurve.from_dict(doc["sn_curve"], source=f"{p} [sn_curve]")
-    except ValueError as exc:
-        raise FatigueInputError(str(exc)) from None
-    dmg = dict(doc.get("damage", {}))
-    unknown = set(dmg) - {"miner", "mean_stress", "ultimate", "symmetric"}
-    if unknown:
-        raise FatigueInputError(f"{p} [damage]: unknown key(s) {sorted(unknown)}")
-    return curve, dmg
-
-
-def _plot(path: str, cycles: F.Cycles, bins: int) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(13, 4))
-    FigureCanvasAgg(fig)
-    ax1, ax2, ax3 = fig.subplots(1, 3)
-    h = F.range_histogram(cycles, nbins=bins)
-    ax1.bar(h.edges[:-1], h.count, width=np.diff(h.edges), align="edge")
-    ax1.set(xlabel="torque range (N·m)", ylabel="cycles", title="Rainflow range histogram")
-    m = F.from_to_matrix(cycles, bins)
-    e = m.row_edges
-    im = ax2.pcolormesh(e, e, np.where(m.count > 0, m.count, np.nan).T, shading="flat")
-    fig.colorbar(im, ax=ax2, label="cycles")
-    ax2.set(xlabel="from (N·m)", ylabel="to (N·m)", title="From-to matrix")
-    lc = m.level_crossings()
-    ax3.semilogx(np.maximum(lc.count, 0.5), lc.level, drawstyle="steps-mid")
-    ax3.set(xlabel="crossings (mean up/down)", ylabel="torque level (N·m)",
-            title="Level crossings")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-
-
 def handler(args: argparse.Namespace) -> int:
     """Run ``ptoid fatigue``; returns the exit code."""
     path = Path(args.input)
@@ -193,7 +146,7 @@ def handler(args: argparse.Namespace) -> int:
         raise FatigueInputError(
             f"--m must be comma-separated numbers, e.g. 3,5,8; got {args.m!r}"
         ) from None
-    curve, dmg = _load_curve(args.sn) if args.sn else (None, {})
+    curve, dmg = load_sn_curve(args.sn) if args.sn else (None, {})
     df = read_table(path, args.signals)
     torque, time = _channel(df, args.channel, path)
     if torque.size == 0:
@@ -240,7 +193,7 @@ def handler(args: argparse.Namespace) -> int:
     if args.csv:
         cycles.to_frame().to_csv(args.csv, index=False)
     if args.plot:
-        _plot(args.plot, cycles, args.bins)
+        plot_fatigue(args.plot, cycles, args.bins)
     dtxt = ", ".join(f"m={m:g}: {v:.4g} N·m" for m, v in zip(ms, dels, strict=True))
     print(f"{path.name}: {cycles.total_count:g} cycles, DEL (n_eq={neq:g}) {dtxt}")
     return 0

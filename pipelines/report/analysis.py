@@ -423,7 +423,7 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
     """Rainflow-count ``channel`` (ASTM, half residue, NaN runs split) with the DEL at
     ``n_eq`` = duration in s (1 Hz DEL, as ``ptoid fatigue``) and, given an S-N curve TOML
     (``ptoid fatigue --sn`` format), Miner damage."""
-    from pipelines.cli.fatigue import FatigueInputError, _load_curve
+    from pipelines.fatigue_files import FatigueInputError, load_sn_curve
 
     torque = table[channel].to_numpy(dtype=float)
     time = table["time"].to_numpy(dtype=float)
@@ -450,7 +450,7 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
         "damage": None,
     }
     if sn is not None:
-        curve, dmg = _load_curve(sn)
+        curve, dmg = load_sn_curve(sn)
         try:
             d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
                                mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),

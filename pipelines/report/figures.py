@@ -205,9 +205,9 @@ def interference(fd: FleetDiagram, title: str) -> bytes:
 def fatigue(cycles: Cycles, bins: int = 32) -> bytes:
     """Rainflow range histogram, from-to matrix and level crossings (``ptoid fatigue``'s
     plot)."""
-    from pipelines.cli.fatigue import _plot
+    from pipelines.fatigue_files import plot_fatigue
 
     with tempfile.TemporaryDirectory(prefix="ptoid-report-") as tmp:
         path = Path(tmp) / "fatigue.png"
-        _plot(str(path), cycles, bins)
+        plot_fatigue(str(path), cycles, bins)
         return path.read_bytes()
