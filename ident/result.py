@@ -144,6 +144,16 @@ class FitResult:
     candidates: list[dict[str, Any]] = field(default_factory=list)
     timing_s: dict[str, float] = field(default_factory=dict)
     trimmed_samples: int = 0
+    #: False when the fit failed, a varied parameter sits at a bound, or a varied
+    #: parameter's relative standard error exceeds 100 % (the reasons are in ``warnings``)
+    reliable: bool = True
+    warnings: list[str] = field(default_factory=list)
+    #: time spans (s) of the NaN runs at which the record was split into segments
+    dropped_spans: list[tuple[float, float]] = field(default_factory=list)
+    #: 95 % intervals of the natural frequencies (Hz) and damping ratios, in mode order
+    #: (``None`` where an interval could not be computed)
+    natural_frequency_ci95: list[tuple[float, float] | None] = field(default_factory=list)
+    damping_ratio_ci95: list[tuple[float, float] | None] = field(default_factory=list)
 
     def value(self, name: str) -> float:
         """A parameter's value (SI)."""
@@ -179,6 +189,11 @@ class FitResult:
             "effective_resonance_hz": self.effective_resonance,
             "data_estimate": self.data_estimate, "candidates": self.candidates,
             "timing_s": self.timing_s, "trimmed_samples": self.trimmed_samples,
+            "reliable": self.reliable, "warnings": self.warnings,
+            "dropped_spans": [list(s) for s in self.dropped_spans],
+            "natural_frequency_ci95": [list(c) if c else None
+                                       for c in self.natural_frequency_ci95],
+            "damping_ratio_ci95": [list(c) if c else None for c in self.damping_ratio_ci95],
         })
 
     def report(self) -> str:
