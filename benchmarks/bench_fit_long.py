@@ -92,7 +92,7 @@ def fit_summary(path: Path) -> tuple[str, float, float]:
             float(fns[0]) if fns and fns[0] is not None else float("nan"))
 
 
-def in_process(rec: Path) -> dict[str, Any]:
+def in_process(rec: Path, timeout: float) -> dict[str, Any]:
     """Ingest and ``ident.fit`` in this process (a child, to keep the memory apart)."""
     code = (
         "import json,sys,time\n"
@@ -106,8 +106,11 @@ def in_process(rec: Path) -> dict[str, Any]:
         "t3=time.perf_counter()\n"
         "print(json.dumps({'import_s':t1-t0,'ingest_s':t2-t1,'fit_s':t3-t2,"
         "'rows':len(tab),'model':res.model,'timing':res.timing_s}))\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=rec.parent, timeout=None)
+    try:
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           cwd=rec.parent, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"TIMEOUT after {timeout:g} s"}
     if p.returncode != 0:
         return {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
     out: dict[str, Any] = json.loads(p.stdout.strip().splitlines()[-1])
@@ -162,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"{run.status} (cold run {warm.wall:.1f} s) {run.err if run.rc else ''}",
                       flush=True)
             rows.append((minutes, f"fit {label}", run, summ, cold))
-        ip = in_process(rec)
+        ip = in_process(rec, args.timeout)
         if "error" in ip:
             print(f"[{minutes:g} min] in-process ident.fit: {ip['error']}")
         else:
