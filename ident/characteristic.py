@@ -77,6 +77,7 @@ import pandas as pd
 from scipy.signal import savgol_filter
 
 from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
+from ident.drift import DEFAULT_TAU
 from ident.laws import LAW_CODES, residual_kernel, slip_stick_law
 from ident.params import MODELS, EstimatorOutput, IdentificationError
 from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
@@ -89,6 +90,11 @@ ANNEAL = (0.3, 0.1, 0.03)
 GRID_SAMPLES = 10_000
 ANNEAL_SAMPLES = 10_000
 POLISH_SAMPLES = 40_000
+#: samples of the final Gauss-Newton stage, the drift spline and the covariance (evenly
+#: spaced; a 1 kHz record of 1-10 Hz driveline modes is oversampled, and every m-th sample
+#: keeps the information of the band the laws describe while making the cost independent
+#: of the record's rate; the intervals are those of the samples used)
+FINAL_SAMPLES = 120_000
 #: prior SD of the relative speed-sensor scale mismatch ``twist_scale`` (a weak Gaussian
 #: prior centred on 0, one pseudo-residual): under a narrow-band excitation the scale basis
 #: follows the twist itself and trades off against ``k``; the prior keeps that trade-off
@@ -410,7 +416,8 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
                  "se_inflation": dict(zip(names, fac.tolist(), strict=True))}
 
 
-def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter: int = 3
+def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter: int = 3,
+                  project: Any = None
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Gauss-Newton steps on all samples (bounded, step halving), covariance at the end."""
     v = p.valuesdict()
@@ -446,6 +453,8 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
     out = p.copy()
     for n in names:
         out[n].value = v[n]
+    if project is not None and jac.shape[1]:
+        jac = project(jac)
     cov, cinfo = _covariance(jac, r, prob.tq.size, names, prob.prior)
     info.update(cinfo)
     if cov is not None:
@@ -458,7 +467,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                        method: str = "least_squares", nan_policy: NanPolicy = "raise",
                        twist_source: TwistSource = "auto", lowpass: float | None = None,
                        global_stage: bool = True, name: str = "signal table",
-                       pitch: float | None = None) -> EstimatorOutput:
+                       pitch: float | None = None,
+                       drift_tau: float | None = DEFAULT_TAU) -> EstimatorOutput:
     """Fit a candidate model's torque law to the measured torque, twist and twist rate.
 
     Parameters
@@ -490,6 +500,10 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     pitch : float, optional
         Overrun clutch pitch, rad (e.g. from the driveline file); overrides
         ``params["pitch"]``. Unknown: ``inf`` and ``0`` are both fitted, the lower BIC kept.
+    drift_tau : float or None
+        Knot spacing of the twist-offset spline (:mod:`ident.drift`), s; default
+        :data:`ident.drift.DEFAULT_TAU`. ``None`` models the drift as offset + line only.
+        Used with a speed-integrated twist only (angles carry no integrated noise).
 
     Returns
     -------
@@ -520,7 +534,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
             pitches = [float(params["pitch"].value)]
         else:
             pitches = [math.inf, 0.0]
-    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp) for pp in pitches]
+    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau)
+            for pp in pitches]
     out = min(outs, key=lambda o: o.bic)
     if len(outs) > 1:
         out.extra["pitch_candidates"] = [
@@ -531,7 +546,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
 
 
 def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
-             method: str, global_stage: bool, pitch: float) -> EstimatorOutput:
+             method: str, global_stage: bool, pitch: float,
+             drift_tau: float | None = None) -> EstimatorOutput:
     """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
     span = float(np.ptp(rec.torque))
     p = default_parameters(model, rec.n_segments, rec.source == "angles",
@@ -542,6 +558,12 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         p["pitch"].set(value=pitch, vary=False)
     vary_off = p["twist_offset"].vary
     vary_drift = p["twist_drift"].vary
+    # with the drift spline the scale basis is left out unless the caller frees it: its
+    # integrated drive-speed noise is a random walk of its own that trades off against the
+    # spline, and what a scale mismatch adds beyond a drift is a fraction of it of the
+    # drive-side angle fluctuation (0.5 % of it for a 0.5 % ratio error)
+    if drift_tau and rec.source == "speeds" and "twist_scale" not in given:
+        p["twist_scale"].set(value=0.0, vary=False)
     vary_scale = p["twist_scale"].vary and rec.scale_basis is not None
     if not vary_scale:
         p["twist_scale"].set(value=p["twist_scale"].value if rec.scale_basis is not None
@@ -694,10 +716,12 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     res = _minimize(psub, p, method, 400)
     nfev += res.nfev
     extra["nfev_polish"] = int(res.nfev)
-    full = _Problem(model, rec, sigma, None, slip, pitch, smooth)
+    full = _Problem(model, rec, sigma, _subsample(n_all, FINAL_SAMPLES), slip, pitch, smooth)
     var_names = [n for n in res.params if res.params[n].vary and res.params[n].expr is None]
     full.prior = psub.prior
     p, covar, gn = _gauss_newton(full, res.params, var_names)
+    if drift_tau and rec.source == "speeds":
+        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra)
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
@@ -758,6 +782,82 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
             int(slip.segment.max()) + 1 if model == "slip" and slip is not None else 0),
         success=success, message="; ".join(messages) if messages else str(res.message),
         nfev=int(nfev), covar=covar, var_names=var_names, extra=extra)
+
+
+#: Gauss-Newton rounds of the twist-offset spline and the law parameters
+DRIFT_ROUNDS = 8
+
+
+def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """∂T̂/∂y and ∂T̂/∂ẏ at every sample (forward differences of the prediction; the
+    stuck law's k and c for the slip model, whose segment offsets absorb a uniform shift)."""
+    if prob.model == "slip":
+        assert prob.slip is not None
+        stuck = prob.stuck.astype(float)
+        return v["k"] * stuck, v["c"] * stuck
+    base = prob.predict(v).copy()
+    hy = 1e-7 * max(float(np.std(prob.y0)), 1e-6)
+    hd = 1e-7 * max(float(np.std(prob.yd)), 1e-6)
+    y0, ys, yd = prob.y0, prob.ys, prob.yd
+    try:
+        prob.y0, prob.ys = y0 + hy, ys + hy
+        gy = (prob.predict(v) - base) / hy
+        prob.y0, prob.ys = y0, ys
+        prob.yd = yd + hd
+        gd = (prob.predict(v) - base) / hd
+    finally:
+        prob.y0, prob.ys, prob.yd = y0, ys, yd
+    prob.predict(v)  # leave the buffers (memory) at the unperturbed solution
+    return gy, gd
+
+
+def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau: float,
+                  gn: dict[str, Any], extra: dict[str, Any]
+                  ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
+    """Alternate the twist-offset spline (:mod:`ident.drift`) and Gauss-Newton steps of the
+    law parameters; the covariance at the end has the spline's column space projected out
+    of the parameter Jacobian (the joint fit's covariance)."""
+    from ident.drift import DriftSpline, project_out, solve_correction
+
+    spl = DriftSpline(full.t, full.seg, tau)
+    if spl.n_coef == 0:
+        extra["drift_spline"] = {"tau_s": tau, "coefficients": 0}
+        return p, None, gn
+    coef = np.zeros(spl.n_coef)
+    covar = None
+    ystd = max(float(np.std(full.y0)), 1e-12)
+    rounds = 0
+    for rounds in range(1, DRIFT_ROUNDS + 1):
+        v = p.valuesdict()
+        r = full.residual(v)[:full.tq.size]
+        gy, gd = _gains(full, v)
+        design = spl.design(gy / full.sigma, gd / full.sigma)
+        a = solve_correction(design, r, spl.penalty)
+        coef += a
+        dy = spl.basis @ a
+        full.y0 = full.y0 + dy
+        full.ys = full.ys + dy
+        full.yd = full.yd + spl.rate_basis @ a
+        design_final = design
+        p, covar, gn = _gauss_newton(
+            full, p, var_names, n_iter=2,
+            project=lambda j, d=design_final: _project_rows(j, d, spl.penalty, project_out))
+        if float(np.sqrt(np.mean(dy ** 2))) < 1e-4 * ystd:
+            break
+    corr = spl.basis @ coef
+    extra["drift_spline"] = {"tau_s": tau, "coefficients": int(spl.n_coef), "rounds": rounds,
+                             "rms_rad": float(np.sqrt(np.mean(corr ** 2))),
+                             "peak_rad": float(np.max(np.abs(corr)))}
+    extra["twist_correction"] = corr
+    return p, covar, gn
+
+
+def _project_rows(jac: np.ndarray, design: Any, penalty: Any, project_out: Any) -> np.ndarray:
+    """Project the data rows of a Jacobian (prior pseudo-rows pass unchanged)."""
+    n = design.shape[0]
+    out = np.array(jac, order="F", copy=True)
+    out[:n] = project_out(jac[:n], design, penalty)
+    return out
 
 
 def _smoothed(rec: TwistRecord) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,185 @@
+"""Twist drift as a smooth nuisance: a cubic B-spline offset per segment (IDENT.md).
+
+A twist integrated from two speed signals, ``∫(ω_in − ω_out)dt``, wanders: the integrated
+sensor noise is a random walk (σ_y(t) = σ_ω·√(t·Δt)), slow speed messages add interpolation
+error, and a sensor's scale error varies with the mean speed. A constant offset and a line in
+time do not absorb that; on a 10-minute record the wander is as large as the twist itself and
+biases every parameter of the torque law. The model used here is
+
+    y = y_base + twist_offset[segment] + twist_drift·t + twist_scale·b + s(t),
+
+with ``s`` a cubic B-spline with knots every ``tau`` seconds inside each segment (a segment
+shorter than ``2·tau`` gets none: its offset and the drift cover it). The spline removes
+content below about ``1/(2·tau)`` Hz, so ``tau`` must keep that well below the excitation and
+the first mode (default :data:`DEFAULT_TAU` = 4 s: 0.125 Hz, against p.t.o. modes of 2-8 Hz).
+
+The basis is sparse (4 non-zeros per row). :func:`solve_correction` finds the spline
+coefficients for fixed law parameters by one Gauss-Newton step of the linearised residual
+(``∂T/∂y·B + ∂T/∂ẏ·B'``, the local tangent stiffness and damping), with a second-difference
+penalty that bridges stretches where the law is flat (an open backlash, an overrunning
+clutch). :func:`project_out` removes the spline's column space from a parameter Jacobian, so
+that the parameters' covariance accounts for the spline (Frisch-Waugh-Lovell). Units: time s,
+twist rad, torque N·m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.interpolate import BSpline
+
+#: default knot spacing of the twist-offset spline, s
+DEFAULT_TAU = 4.0
+#: weight of the second-difference penalty relative to the mean diagonal of BᵀWB
+SMOOTH_PENALTY = 1e-3
+
+
+class DriftSpline:
+    """Cubic B-spline basis of a smooth twist offset, one spline per long-enough segment.
+
+    Parameters
+    ----------
+    time : ndarray
+        Sample times, s.
+    segment : ndarray of int
+        Segment index of each sample.
+    tau : float
+        Knot spacing, s.
+
+    Attributes
+    ----------
+    basis, rate_basis : scipy.sparse.csr_matrix
+        ``B`` (n × m, dimensionless) and its time derivative ``B'`` (1/s).
+    n_coef : int
+        Number of spline coefficients m (0: no segment is long enough).
+    """
+
+    def __init__(self, time: np.ndarray, segment: np.ndarray, tau: float = DEFAULT_TAU):
+        self.tau = float(tau)
+        n = time.size
+        blocks, dblocks = [], []
+        rows_all, cols_all, vals_all, dvals_all = [], [], [], []
+        m = 0
+        # second differences within each segment's coefficients
+        pen_rows: list[np.ndarray] = []
+        for s in np.unique(segment):
+            idx = np.flatnonzero(segment == s)
+            t = time[idx]
+            span = float(t[-1] - t[0])
+            if span < 2.0 * self.tau:
+                continue
+            nint = max(int(round(span / self.tau)), 2)
+            inner = np.linspace(t[0], t[-1], nint + 1)
+            knots = np.concatenate(([t[0]] * 3, inner, [t[-1]] * 3))
+            mk = knots.size - 4
+            b = BSpline.design_matrix(np.clip(t, t[0], t[-1]), knots, 3).tocoo()
+            # derivative basis: d/dt of each basis function
+            db = _derivative_design(t, knots, mk).tocoo()
+            rows_all.append(idx[b.row])
+            cols_all.append(b.col + m)
+            vals_all.append(b.data)
+            dblocks.append((idx[db.row], db.col + m, db.data))
+            for j in range(mk - 2):
+                pen_rows.append(np.array([m + j, m + j + 1, m + j + 2]))
+            m += mk
+        self.n_coef = m
+        if m == 0:
+            self.basis = sp.csr_matrix((n, 0))
+            self.rate_basis = sp.csr_matrix((n, 0))
+            self.penalty = sp.csr_matrix((0, 0))
+            return
+        self.basis = sp.csr_matrix((np.concatenate(vals_all),
+                                    (np.concatenate(rows_all), np.concatenate(cols_all))),
+                                   shape=(n, m))
+        r, c, v = (np.concatenate([d[i] for d in dblocks]) for i in range(3))
+        self.rate_basis = sp.csr_matrix((v, (r, c)), shape=(n, m))
+        if pen_rows:
+            pr = np.repeat(np.arange(len(pen_rows)), 3)
+            pc = np.concatenate(pen_rows)
+            pv = np.tile([1.0, -2.0, 1.0], len(pen_rows))
+            d2 = sp.csr_matrix((pv, (pr, pc)), shape=(len(pen_rows), m))
+            self.penalty = (d2.T @ d2).tocsr()
+        else:
+            self.penalty = sp.csr_matrix((m, m))
+        del blocks
+
+    def design(self, gain_y: np.ndarray, gain_rate: np.ndarray) -> sp.csr_matrix:
+        """The linearised model's spline columns ``diag(gain_y)·B + diag(gain_rate)·B'``.
+
+        Parameters
+        ----------
+        gain_y : ndarray
+            ∂T/∂y at every sample (tangent stiffness, N·m/rad; already scaled by the
+            residual weight when used for a weighted residual).
+        gain_rate : ndarray
+            ∂T/∂ẏ at every sample (N·m·s/rad, scaled alike).
+        """
+        return (sp.diags(gain_y) @ self.basis + sp.diags(gain_rate) @ self.rate_basis).tocsr()
+
+
+def _derivative_design(t: np.ndarray, knots: np.ndarray, m: int) -> sp.csr_matrix:
+    """Design matrix of the first derivative of every cubic B-spline basis function."""
+    # B'_j(t) = 3/(t_{j+3}-t_j)·B_{j,2}(t) − 3/(t_{j+4}-t_{j+1})·B_{j+1,2}(t)
+    k2 = knots[1:-1]
+    b2 = BSpline.design_matrix(np.clip(t, k2[0], k2[-1]), k2, 2).tocsc()
+    n2 = b2.shape[1]  # = m + 1
+    den1 = knots[3:3 + m] - knots[0:m]
+    den2 = knots[4:4 + m] - knots[1:1 + m]
+    a1 = np.where(den1 > 0, 3.0 / np.where(den1 > 0, den1, 1.0), 0.0)
+    a2 = np.where(den2 > 0, 3.0 / np.where(den2 > 0, den2, 1.0), 0.0)
+    # column j of the result = a1[j]·b2[:, j] − a2[j]·b2[:, j+1]
+    t1 = sp.diags(a1, 0, shape=(n2, m))
+    t2 = sp.diags(-a2, -1, shape=(n2, m))
+    return (b2 @ (t1 + t2)).tocsr()
+
+
+def solve_correction(design: sp.csr_matrix, residual: np.ndarray, penalty: sp.csr_matrix,
+                     smooth: float = SMOOTH_PENALTY) -> np.ndarray:
+    """Spline coefficients ``a`` minimising ``‖r − D·a‖² + λ·‖Δ²a‖² + ε‖a‖²``.
+
+    Parameters
+    ----------
+    design : sparse matrix
+        The spline columns of the model's Jacobian with the sign of the prediction
+        (``∂T̂/∂a``, weighted like the residual), n × m.
+    residual : ndarray
+        Weighted residual ``(T − T̂)/σ``.
+    penalty : sparse matrix
+        ``Δ²ᵀΔ²`` of the coefficients (m × m).
+    smooth : float
+        λ relative to the mean diagonal of ``DᵀD``.
+
+    Returns
+    -------
+    ndarray
+        The coefficients (rad), to be added to the spline.
+    """
+    m = design.shape[1]
+    if m == 0:
+        return np.zeros(0)
+    a = (design.T @ design).tocsc()
+    scale = float(a.diagonal().mean()) if m else 1.0
+    scale = scale if scale > 0 else 1.0
+    lhs = a + smooth * scale * penalty + 1e-9 * scale * sp.identity(m, format="csc")
+    rhs = design.T @ residual
+    return np.asarray(spla.spsolve(lhs.tocsc(), rhs), dtype=float)
+
+
+def project_out(jac: np.ndarray, design: sp.csr_matrix, penalty: sp.csr_matrix,
+                smooth: float = SMOOTH_PENALTY) -> np.ndarray:
+    """The parameter Jacobian with the spline's (penalised) column space removed.
+
+    ``J_p − D·(DᵀD + λP)⁻¹·DᵀJ_p``: the linearised covariance of the parameters computed
+    from it is the one of the joint fit with the spline coefficients free (the Frisch-Waugh-
+    Lovell theorem; exact without the penalty, which is small).
+    """
+    m = design.shape[1]
+    if m == 0 or jac.shape[1] == 0:
+        return jac
+    a = (design.T @ design).tocsc()
+    scale = float(a.diagonal().mean()) or 1.0
+    lhs = (a + smooth * scale * penalty + 1e-9 * scale * sp.identity(m, format="csc")).tocsc()
+    lu = spla.splu(lhs)
+    coef = lu.solve(np.asarray(design.T @ jac))
+    return np.asarray(jac - design @ coef, order="F")
