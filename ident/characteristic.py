@@ -94,7 +94,7 @@ POLISH_SAMPLES = 40_000
 #: spaced; a 1 kHz record of 1-10 Hz driveline modes is oversampled, and every m-th sample
 #: keeps the information of the band the laws describe while making the cost independent
 #: of the record's rate; the intervals are those of the samples used)
-FINAL_SAMPLES = 120_000
+FINAL_SAMPLES = 60_000
 #: prior SD of the relative speed-sensor scale mismatch ``twist_scale`` (a weak Gaussian
 #: prior centred on 0, one pseudo-residual): under a narrow-band excitation the scale basis
 #: follows the twist itself and trades off against ``k``; the prior keeps that trade-off
@@ -185,6 +185,7 @@ class _Problem:
         self.code = LAW_CODES[model]
         self.sigma = sigma
         sl = slice(None) if idx is None else idx
+        self.idx = idx
         self.t = np.ascontiguousarray(rec.time[sl])
         self.y0 = np.ascontiguousarray(rec.twist[sl])
         self.yd = np.ascontiguousarray(rec.twist_rate[sl])
@@ -844,6 +845,11 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
             project=lambda j, d=design_final: _project_rows(j, d, spl.penalty, project_out))
         if float(np.sqrt(np.mean(dy ** 2))) < 1e-4 * ystd:
             break
+    # the spline's constant and linear parts are the offsets' and the drift's: those are
+    # no longer separately determined (their values only place the spline)
+    for name in p:
+        if name.startswith("twist_offset") or name == "twist_drift":
+            p[name].stderr = None
     corr = spl.basis @ coef
     extra["drift_spline"] = {"tau_s": tau, "coefficients": int(spl.n_coef), "rounds": rounds,
                              "rms_rad": float(np.sqrt(np.mean(corr ** 2))),
@@ -897,7 +903,10 @@ def _breakaway(p: lmfit.Parameters, full: _Problem, slip: SlipSegmentation, sigm
     """Breakaway torque from the stuck torque at the slip onsets: a value (with its standard
     error) when it lies significantly above the plateau, else tied to ``slip_torque``."""
     q = p["breakaway_torque"]
-    peaks = breakaway_peaks(full.stuck_torque(p), slip.onsets)
+    onsets = slip.onsets
+    if full.idx is not None:  # the final stage runs on a subsample: its sample indices
+        onsets = np.unique(np.clip(np.searchsorted(full.idx, onsets), 0, full.idx.size - 1))
+    peaks = breakaway_peaks(full.stuck_torque(p), onsets)
     ts = float(p["slip_torque"].value)
     extra["breakaway_peaks"] = peaks.tolist()
     if q.expr is None and not q.vary and q.value != 1.0:

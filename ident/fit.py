@@ -19,6 +19,9 @@ import lmfit
 import numpy as np
 import pandas as pd
 
+from ident._threads import threadpool_limits
+from ident.drift import DEFAULT_TAU
+from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
 from ident.params import MODELS, EstimatorOutput, IdentificationError
 from ident.result import (
     EventStats,
@@ -32,6 +35,7 @@ from sim.driveline import Driveline, two_inertia
 from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipClutch
 
 Estimator = Literal["auto", "characteristic", "dynamic"]
+NanPolicy = Literal["split", "raise", "omit"]
 
 
 CHANNELS_USED = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
@@ -121,8 +125,9 @@ def _inertias(out: EstimatorOutput, driveline: Driveline | None) -> tuple[float,
     if i1 is None or i2 is None:
         missing = [n for n, v in (("I1", i1), ("I2", i2)) if v is None]
         raise IdentificationError(
-            f"no value for {' and '.join(missing)}: give --driveline CONFIG with the "
-            "inertias, or record load_torque (and drive_torque for I1) for the dynamic fit")
+            f"no value for {' and '.join(missing)}: the record does not identify "
+            f"{'them' if len(missing) > 1 else 'it'}; give --driveline CONFIG with the "
+            "inertias")
     return float(i1), float(i2), src
 
 
@@ -135,20 +140,56 @@ def _states(out: EstimatorOutput) -> tuple[EventStats | None, EventStats | None]
 
 def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline | None,
          params: lmfit.Parameters | None, method: str,
-         start: Mapping[str, float] | None) -> EstimatorOutput:
+         start: Mapping[str, float] | None, drift_tau: float | None = DEFAULT_TAU
+         ) -> EstimatorOutput:
     if estimator == "characteristic":
         from ident.characteristic import fit_characteristic
 
-        return fit_characteristic(table, model, params=params, method=method)
+        return fit_characteristic(table, model, params=params, method=method,
+                                  nan_policy="omit", drift_tau=drift_tau)
     from ident.dynamic import fit_dynamic
 
     return fit_dynamic(table, model, driveline=driveline, params=params, method=method,
                        start=dict(start) if start else None)
 
 
+def nan_spans(table: pd.DataFrame) -> list[tuple[float, float, list[str]]]:
+    """The interior NaN runs of the used channels: (first time, last time, channels), s."""
+    cols = [c for c in CHANNELS_USED if c in table.columns]
+    if not cols:
+        return []
+    vals = table[cols].to_numpy(dtype=float)
+    bad = ~np.all(np.isfinite(vals), axis=1)
+    if not bad.any():
+        return []
+    t = table["time"].to_numpy(dtype=float)
+    m = np.concatenate(([False], bad, [False])).astype(np.int8)
+    d = np.diff(m)
+    out = []
+    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+        chans = [c for j, c in enumerate(cols) if not np.all(np.isfinite(vals[a:b, j]))]
+        out.append((float(t[a]), float(t[b - 1]), chans))
+    return out
+
+
+#: a skew is applied when it exceeds this many standard errors and this many seconds
+SKEW_SIGNIFICANCE = 3.0
+SKEW_MIN_S = 5e-5
+#: refits of a candidate whose optimiser hit its evaluation limit
+REFITS = 2
+
+
+def _evaluation_limit(o: EstimatorOutput) -> bool:
+    msg = o.message.lower()
+    return (not o.success) and ("evaluation" in msg or "max_nfev" in msg
+                                or "maximum number" in msg)
+
+
 def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "auto",
         driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
-        method: str = "least_squares", operating_point: bool = True) -> FitResult:
+        method: str = "least_squares", operating_point: bool = True,
+        nan_policy: NanPolicy = "split", skew: bool = True,
+        drift_tau: float | None = DEFAULT_TAU) -> FitResult:
     """Identify the driveline's parameters from a signal table.
 
     Parameters
@@ -160,16 +201,28 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         ``"auto"`` (fit every candidate, pick by BIC) or one of ``linear``, ``backlash``,
         ``overrun``, ``freeplay-overrun``, ``slip``, ``hardening``.
     estimator : {"auto", "characteristic", "dynamic"}
-        ``auto``: characteristic fit, refined by the dynamic fit when ``load_torque`` is
-        measured.
+        ``auto``/``characteristic``: the torque law by equation error (every sample, a
+        B-spline twist offset for the drift) and the inertias from the equations of motion
+        in integral form (:mod:`ident.inertia`; no simulation). ``dynamic``: output error
+        through the compiled simulator (needs ``load_torque``; slow on long records).
     driveline : Driveline, optional
-        Known values (inertias) from a driveline file.
+        Known values (inertias) from a driveline file; they replace the estimated ones.
     params : lmfit.Parameters, optional
         Overrides: fix parameters (``vary=False``), set bounds or start values.
     method : str
         lmfit minimiser method of the least-squares polish.
     operating_point : bool
         Compute the non-linear effective resonance at the recording's operating point.
+    nan_policy : {"split", "raise"}
+        ``split`` (default): NaN runs (dropped frames, gaps) split the record into segments,
+        each with its own twist offset; the spans are reported in ``dropped_spans``.
+        ``raise``: a NaN run is an error naming its span.
+    skew : bool
+        Estimate each speed channel's delay against the torque from the equations of motion
+        and shift it into line (:mod:`ident.inertia`); a skew looks like damping otherwise.
+    drift_tau : float or None
+        Knot spacing of the twist-offset spline, s (:mod:`ident.drift`); ``None``: offset
+        and linear drift only.
     """
     t0 = time.perf_counter()
     validate_signal_table(table, required=("torque",), source="fit")
@@ -184,23 +237,71 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                   f"{', '.join(MODELS)}")
     if estimator not in ("auto", "characteristic", "dynamic"):
         raise IdentificationError(f"unknown estimator {estimator!r}")
+    if nan_policy not in ("split", "raise", "omit"):
+        raise IdentificationError(f"nan_policy must be 'split' or 'raise', found "
+                                  f"{nan_policy!r}")
     table, trimmed = trim_edges(table)
+    spans = nan_spans(table)
+    if spans and nan_policy == "raise":
+        a, b, chans = spans[0]
+        raise IdentificationError(
+            f"NaN run in {', '.join(chans)} from {a:.6g} s to {b:.6g} s ({len(spans)} run(s) "
+            "in all); with nan_policy='split' (the default; `ptoid fit --nan split`) the "
+            "record is split there into segments with their own twist offsets")
+    rate = validate_signal_table(table, required=("torque",), source="fit")
+    notes: list[str] = []
+    inert: tuple[InertiaEstimate, InertiaEstimate] | None = None
+    from_speeds = not ({"angle_in", "angle_out"} <= set(table.columns))
+    t_in = time.perf_counter()
+    if estimator != "dynamic" and from_speeds:
+        with threadpool_limits(1):
+            inert = estimate_inertias(table, rate, skew=skew)
+        shifts = {}
+        for ch, est in (("speed_in", inert[0]), ("speed_out", inert[1])):
+            d, se = est.skew_s, est.skew_stderr_s
+            if skew and np.isfinite(d) and abs(d) > SKEW_MIN_S and (
+                    not np.isfinite(se) or abs(d) > SKEW_SIGNIFICANCE * se):
+                shifts[ch] = float(d)
+        if shifts:
+            table = align_speeds(table, shifts)
+            notes.append("skew corrected: " + ", ".join(
+                f"{ch} {1e3 * d:+.2f} ms" for ch, d in shifts.items())
+                + " (positive: the speed arrived late against the torque)")
+    t_inertia = time.perf_counter() - t_in
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}
     cands: list[dict[str, Any]] = []
-    for m in models:
-        try:
-            o = _run(first, table, m, driveline, params, method, None)
-        except IdentificationError as exc:
-            if len(models) == 1:
-                raise
-            cands.append({"model": m, "success": False, "bic": None, "aic": None,
-                          "message": str(exc)})
-            continue
-        outs[m] = o
-        cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
-                      "message": o.message})
+    with threadpool_limits(1):
+        for m in models:
+            try:
+                o = _run(first, table, m, driveline, params, method, None, drift_tau)
+                tries = 0
+                while _evaluation_limit(o) and tries < REFITS and first == "characteristic":
+                    # a candidate that ran out of evaluations has not lost: refit it from its
+                    # current values, with the start and grid stages again
+                    tries += 1
+                    start = lmfit.Parameters()
+                    for name, q in o.params.items():
+                        if q.vary and q.expr is None and np.isfinite(q.value) and \
+                                not name.startswith("twist_offset_"):
+                            start.add(name, value=q.value, min=q.min, max=q.max)
+                    if params is not None:
+                        for name, q in params.items():
+                            start[name] = q
+                    o2 = _run(first, table, m, driveline, start, method, None, drift_tau)
+                    o2.extra["refits"] = tries
+                    o = o2 if (o2.success or o2.bic < o.bic) else o
+            except IdentificationError as exc:
+                if len(models) == 1:
+                    raise
+                cands.append({"model": m, "success": False, "bic": None, "aic": None,
+                              "message": str(exc), "why": f"not fitted: {exc}"})
+                continue
+            outs[m] = o
+            cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
+                          "message": o.message, "n_free": o.n_free,
+                          "refits": int(o.extra.get("refits", 0))})
     t_sel = time.perf_counter()
     ok = {m: o for m, o in outs.items() if o.success}
     if not ok:
@@ -209,15 +310,102 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                 f"{c['model']}: {c['message']}" for c in cands))
         best = min(outs, key=lambda m: outs[m].bic)
     else:
-        best = select_model(ok)
+        best, bic_eff = select_model_eff(ok)
+        for c in cands:
+            if c["model"] in bic_eff:
+                c["bic_eff"] = bic_eff[c["model"]]
+    _reasons(cands, best, outs)
     out = outs[best]
-    if estimator == "auto" and "load_torque" in table.columns and driveline is None:
+    if estimator == "auto" and first == "characteristic" and inert is not None \
+            and driveline is None:
+        _attach_inertias(out, inert, params)
+    elif estimator == "auto" and first == "characteristic" and from_speeds is False \
+            and "load_torque" in table.columns and driveline is None:
         out = _add_inertias(table, out, best, params, method)
     t_fit = time.perf_counter()
     res = _result(table, out, best, driveline, cands if model == "auto" else [],
-                  operating_point, {"select_s": t_sel - t0, "fit_s": t_fit - t0})
+                  operating_point, {"inertia_s": t_inertia, "select_s": t_sel - t0,
+                                    "fit_s": t_fit - t0})
     res.trimmed_samples = trimmed
+    res.dropped_spans = [(a, b) for a, b, _ in spans]
+    if spans:
+        notes.append(f"{len(spans)} gap(s) split the record ("
+                     f"{sum(b - a for a, b, _ in spans) + len(spans) / rate:.3g} s in all)")
+    if inert is not None:
+        res.data_estimate.setdefault("inertia_regression",
+                                     {"I1": inert[0].to_dict(), "I2": inert[1].to_dict()})
+    res.reliable, res.warnings = reliability(res, out)
+    res.notes = notes
+    res.timing_s["total_s"] = time.perf_counter() - t0
     return res
+
+
+def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:
+    """Selection by BIC on the effective sample size of coloured residuals (IDENT.md):
+    ``BIC = n_eff·ln(RSS/n) + p·ln(n_eff)``, ``n_eff = n·(1 − ρ1)/(1 + ρ1)`` with ρ1 the
+    lag-1 autocorrelation of the best-fitting candidate's residual (one n_eff for all, so
+    that the comparison stays a likelihood comparison). A simpler model within
+    :data:`BIC_TIE` of the best is preferred. Returns the model and every candidate's BIC.
+    """
+    rss = {m: float(o.residual @ o.residual) for m, o in outs.items()}
+    ref = min(rss, key=lambda m: rss[m])
+    r = outs[ref].residual
+    rr = r - r.mean()
+    rho = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300)) if rr.size > 2 else 0.0
+    rho = float(np.clip(rho, 0.0, 0.999))
+    bic = {}
+    for m, o in outs.items():
+        n = max(o.residual.size, 1)
+        neff = max(n * (1.0 - rho) / (1.0 + rho), 2.0)
+        bic[m] = float(neff * np.log(max(rss[m], 1e-300) / n) + o.n_free * np.log(neff))
+    best = min(bic, key=lambda m: bic[m])
+    for m in SIMPLICITY:
+        if m in bic and bic[m] <= bic[best] + BIC_TIE:
+            return m, bic
+    return best, bic
+
+
+def _reasons(cands: list[dict[str, Any]], best: str, outs: Mapping[str, EstimatorOutput]
+             ) -> None:
+    """Say for every candidate why it lost (or that it was selected)."""
+    b = next((c for c in cands if c["model"] == best), None)
+    bb = b.get("bic_eff") if b else None
+    for c in cands:
+        if "why" in c:
+            continue
+        if c["model"] == best:
+            c["why"] = "selected"
+        elif not c["success"]:
+            c["why"] = f"not successful: {c['message']}"
+        elif c.get("bic_eff") is not None and bb is not None:
+            dbic = c["bic_eff"] - bb
+            if dbic < -1e-9:
+                c["why"] = (f"BIC lower by {-dbic:.3g}, within {BIC_TIE:g} of the simpler "
+                            f"{best}: the extra element is not supported by the data")
+            else:
+                c["why"] = f"BIC higher by {dbic:.3g} than {best}"
+        else:
+            c["why"] = "not compared"
+
+
+def _attach_inertias(out: EstimatorOutput, inert: tuple[InertiaEstimate, InertiaEstimate],
+                     params: lmfit.Parameters | None) -> None:
+    """Add the integral-form inertia estimates to the selected fit's parameters."""
+    whys = []
+    for est in inert:
+        user = params[est.name] if params is not None and est.name in params else None
+        if user is not None and not user.vary:
+            out.params.add(est.name, value=float(user.value), vary=False)
+            continue
+        if est.ok and not est.why:
+            out.params.add(est.name, value=est.value, vary=True, min=0.0)
+            out.params[est.name].stderr = est.stderr
+        else:
+            whys.append(f"{est.name} {est.why}")
+    out.extra["inertia_fit"] = ("equations of motion in integral form"
+                                + ("; " + "; ".join(whys) if whys else ""))
+    if not whys:
+        out.estimator = "characteristic+inertia"
 
 
 def _add_inertias(table: pd.DataFrame, out: EstimatorOutput, model: str,
@@ -304,18 +492,99 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
         res.natural_frequencies = [float(x) for x in m.natural_frequencies]
         res.damping_ratios = [float(x) for x in m.damping_ratios]
         res.inertia_source = src
+        fci, zci = modal_intervals(out, i1, i2, 0.0 if twist is None else float(twist[0]))
+        res.natural_frequency_ci95 = [fci]
+        res.damping_ratio_ci95 = [zci]
         if operating_point and model != "linear" and res.success:
             res.effective_resonance = _effective_resonance(table, d)
     except IdentificationError as exc:
-        note = out.extra.get("inertia_fit", "")
-        res.inertia_source = f"{exc}" + (f" (inertia fit {note})" if str(note).startswith(
-            "not estimated") else "")
+        note = str(out.extra.get("inertia_fit", ""))
+        res.inertia_source = f"{exc}" + (f" ({note})" if note else "")
     try:
         est = h1_modal(table) if "load_torque" in table.columns else output_only(table)
         res.data_estimate = est.to_dict()
     except IdentificationError as exc:
         res.data_estimate = {"error": str(exc)}
+    res.reliable, res.warnings = reliability(res, out)
     return res
+
+
+#: a varied parameter whose standard error exceeds this share of its value is unreliable
+MAX_RELATIVE_SE = 1.0
+
+
+def reliability(res: FitResult, out: EstimatorOutput) -> tuple[bool, list[str]]:
+    """Whether a result can be trusted, and why not: the fit failed, a varied physical
+    parameter sits at a bound (no symmetric interval exists there), or its relative
+    standard error exceeds :data:`MAX_RELATIVE_SE`."""
+    warns: list[str] = []
+    if not res.success:
+        warns.append(f"the fit did not succeed: {res.message}")
+    for name, pe in res.parameters.items():
+        if not pe.vary or name.startswith("twist_"):
+            continue
+        q = out.params[name] if name in out.params else None
+        if q is not None and q.expr is None:
+            span = max(abs(pe.value), 1e-12)
+            for side, bound in (("lower", q.min), ("upper", q.max)):
+                if np.isfinite(bound) and abs(pe.value - bound) <= 1e-6 * span + 1e-15:
+                    warns.append(f"{name} = {pe.value:.6g} {pe.unit} sits at its {side} bound "
+                                 f"{bound:.6g}: no symmetric interval; widen the bound or "
+                                 "fix the parameter")
+        if pe.stderr is None:
+            warns.append(f"{name}: no standard error (not determined by the data)")
+        elif pe.value != 0 and pe.stderr > MAX_RELATIVE_SE * abs(pe.value):
+            warns.append(f"{name} = {pe.value:.6g} ± {pe.stderr:.3g} {pe.unit}: relative "
+                         f"error {100 * pe.stderr / abs(pe.value):.0f} % (over "
+                         f"{100 * MAX_RELATIVE_SE:.0f} %)")
+    return not warns, warns
+
+
+def modal_intervals(out: EstimatorOutput, i1: float, i2: float, twist: float = 0.0,
+                    n: int = 4000) -> tuple[tuple[float, float] | None,
+                                            tuple[float, float] | None]:
+    """95 % intervals of the two-inertia natural frequency (Hz) and damping ratio by
+    sampling the parameters' covariance (k, c, k1 jointly; I1, I2 independently; seeded).
+
+    ``twist`` (rad) is the operating twist of a hardening spring (tangent k + k1·|y|).
+    """
+    p = out.params
+    names = [nm for nm in ("k", "c", "k1") if nm in p]
+    mean = np.array([float(p[nm].value) for nm in names])
+    cov = np.zeros((len(names), len(names)))
+    if out.covar is not None and out.var_names:
+        pos = {v: j for j, v in enumerate(out.var_names)}
+        for a, na in enumerate(names):
+            for b, nb in enumerate(names):
+                if na in pos and nb in pos:
+                    cov[a, b] = out.covar[pos[na], pos[nb]]
+    for a, na in enumerate(names):
+        if cov[a, a] == 0 and p[na].vary and p[na].stderr:
+            cov[a, a] = float(p[na].stderr) ** 2
+    rng = np.random.default_rng(20261216)
+    try:
+        draws = rng.multivariate_normal(mean, cov, size=n, method="eigh")
+    except (np.linalg.LinAlgError, ValueError):
+        return None, None
+    k = draws[:, 0]
+    c = draws[:, 1] if "c" in names else np.zeros(n)
+    if "k1" in names:
+        k = k + draws[:, names.index("k1")] * abs(twist)
+    ii = []
+    for nm, val in (("I1", i1), ("I2", i2)):
+        se = p[nm].stderr if nm in p and p[nm].vary and p[nm].stderr else 0.0
+        ii.append(val + float(se) * rng.standard_normal(n))
+    a1, a2 = ii
+    ok = (k > 0) & (a1 > 0) & (a2 > 0)
+    if ok.mean() < 0.5:
+        return None, None
+    inv_i = 1.0 / a1[ok] + 1.0 / a2[ok]
+    wn = np.sqrt(k[ok] * inv_i)
+    zeta = 0.5 * c[ok] * inv_i / wn
+    f = wn / (2.0 * np.pi)
+    fq = np.percentile(f, [2.5, 97.5])
+    zq = np.percentile(zeta, [2.5, 97.5])
+    return (float(fq[0]), float(fq[1])), (float(zq[0]), float(zq[1]))
 
 
 def _effective_resonance(table: pd.DataFrame, d: Driveline) -> float | None:

@@ -154,6 +154,8 @@ class FitResult:
     #: (``None`` where an interval could not be computed)
     natural_frequency_ci95: list[tuple[float, float] | None] = field(default_factory=list)
     damping_ratio_ci95: list[tuple[float, float] | None] = field(default_factory=list)
+    #: what the fit did to the record on its own (gaps split, skew corrected, ...)
+    notes: list[str] = field(default_factory=list)
 
     def value(self, name: str) -> float:
         """A parameter's value (SI)."""
@@ -194,6 +196,7 @@ class FitResult:
             "natural_frequency_ci95": [list(c) if c else None
                                        for c in self.natural_frequency_ci95],
             "damping_ratio_ci95": [list(c) if c else None for c in self.damping_ratio_ci95],
+            "notes": self.notes,
         })
 
     def report(self) -> str:

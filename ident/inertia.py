@@ -1,0 +1,323 @@
+"""Inertias and channel skew from the equations of motion in integral form (IDENT.md).
+
+Machine side (needs ``load_torque``)::
+
+    I2·(ω2(t) − ω2(t0)) = ∫(T − T_L)dt + b·(t − t0)
+
+Drive side, a governed engine ``T_e ≈ T0 − g·(ω1 − ω̄1)`` (or the recorded ``drive_torque``)::
+
+    I1·(ω1(t) − ω1(t0)) + ∫T dt = T0·(t − t0) − g·∫(ω1 − ω̄1)dt
+
+Both are linear in the unknowns once every window of ``WINDOW_S`` seconds has its own
+constant and slope removed (which absorbs ω(t0), the torque offsets b and T0 and the
+mean-speed terms): the speed is regressed on the integrated torque (and on the drive-side
+angle fluctuation for the governor's gain g). Noise on the speed sits in the regressand and
+biases nothing; the regressors are integrals, smooth by construction. Standard errors are
+cluster-robust with the windows as clusters (the residual is coloured within a window and
+nearly independent between windows).
+
+Skew: the torque telemetry and the speed messages come from different ECUs, so a constant
+delay of a few milliseconds between them is normal. In the characteristic fit such a delay
+``d`` looks exactly like damping (``k·y(t − d) ≈ k·y − k·d·ẏ``), so it cannot be found
+there; the equations of motion hold no damper and fix it: each speed channel is shifted
+against the torque until its equation fits best (grid of 0.25 ms, then a parabola through
+the best three points). Units: s, N·m, rad/s, kg·m².
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+#: window of the per-window detrending, s (removes content below about 1/WINDOW_S Hz)
+WINDOW_S = 4.0
+#: largest skew searched, s
+MAX_SKEW_S = 0.025
+#: grid step of the skew search, s
+SKEW_STEP_S = 0.00025
+#: samples used by the regressions (evenly spaced: the integrals are smooth)
+MAX_SAMPLES = 60_000
+
+
+@dataclass
+class InertiaEstimate:
+    """One side's inertia (kg·m²) with its standard error, the skew of its speed channel
+    against the torque (s; positive: the speed arrives late) and notes.
+
+    ``value`` is NaN (with ``why``) when the side is not identifiable from the record.
+    """
+
+    name: str
+    value: float
+    stderr: float
+    skew_s: float = 0.0
+    skew_stderr_s: float = math.nan
+    r2: float = math.nan
+    extra: dict[str, float] = field(default_factory=dict)
+    why: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """A finite, positive estimate with a finite standard error."""
+        return bool(np.isfinite(self.value) and self.value > 0 and np.isfinite(self.stderr))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"name": self.name, "value": self.value, "stderr": self.stderr,
+                "skew_s": self.skew_s, "skew_stderr_s": self.skew_stderr_s, "r2": self.r2,
+                **self.extra, "why": self.why}
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    m = np.concatenate(([False], mask, [False])).astype(np.int8)
+    d = np.diff(m)
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(),
+                    strict=True))
+
+
+def _cumtrapz(x: np.ndarray, dt: float) -> np.ndarray:
+    out = np.empty_like(x)
+    out[0] = 0.0
+    np.cumsum(0.5 * dt * (x[1:] + x[:-1]), out=out[1:])
+    return out
+
+
+class _Windows:
+    """Index windows of ``w`` samples inside the finite runs, with per-window detrending."""
+
+    def __init__(self, runs: list[tuple[int, int]], w: int, step: int, margin: int = 0):
+        starts = [a + margin + i * w for a, b in runs
+                  for i in range(max(b - a - 2 * margin, 0) // w)]
+        self.margin = margin
+        self.w = w
+        self.step = step
+        self.idx = (np.asarray(starts, dtype=np.int64)[:, None]
+                    + np.arange(0, w, step, dtype=np.int64)[None, :])
+        n = self.idx.shape[1]
+        tt = np.arange(n, dtype=float) - 0.5 * (n - 1)
+        self.tt = tt / math.sqrt(float(tt @ tt)) if n > 1 else tt
+
+    @property
+    def n_windows(self) -> int:
+        return int(self.idx.shape[0])
+
+    def detrend(self, x: np.ndarray, t: np.ndarray | None = None, d: float = 0.0
+                ) -> np.ndarray:
+        """``x`` on the windows (``x(t + d)`` by linear interpolation when ``d`` ≠ 0), each
+        window with its mean and slope removed (n_windows × n)."""
+        if d and t is not None:
+            # uniform grid: x(t + d) = x[i + m + f] by linear interpolation between samples
+            q = d / float(t[1] - t[0])
+            m = int(math.floor(q))
+            if abs(m) + 1 > self.margin:
+                raise ValueError("shift beyond the window margin")
+            f = q - m
+            a = (1.0 - f) * x[self.idx + m] + f * x[self.idx + m + 1]
+        else:
+            a = x[self.idx]
+        a = a - a.mean(axis=1, keepdims=True)
+        return a - (a @ self.tt)[:, None] * self.tt[None, :]
+
+
+def _regress(y: np.ndarray, xs: list[np.ndarray], cov_needed: bool = True) -> tuple[np.ndarray, np.ndarray, float,
+                                                             float]:
+    """Pooled least squares of detrended windows: coefficients, cluster-robust covariance
+    (windows as clusters), R² and the residual sum of squares."""
+    cols = [np.ascontiguousarray(v).ravel() for v in xs]
+    yy = np.ascontiguousarray(y).ravel()
+    p = len(cols)
+    # einsum, not BLAS: a threaded ddot on a busy 2-core machine is 100× slower
+    xtx = np.array([[float(np.einsum("i,i->", a, b)) for b in cols] for a in cols])
+    xty = np.array([float(np.einsum("i,i->", a, yy)) for a in cols])
+    try:
+        inv = np.linalg.inv(xtx)
+    except np.linalg.LinAlgError:
+        return np.full(p, np.nan), np.full((p, p), np.nan), np.nan, np.nan
+    beta = inv @ xty
+    den = float(np.einsum("i,i->", yy, yy))
+    rss = max(den - float(beta @ xty), 0.0)
+    if not cov_needed:
+        return beta, np.full((p, p), np.nan), (1.0 - rss / den) if den > 0 else np.nan, rss
+    r = yy.copy()
+    for b, c in zip(beta, cols, strict=True):
+        r -= b * c
+    rss = float(np.einsum("i,i->", r, r))
+    nw, n = y.shape
+    g = np.stack([(c * r).reshape(nw, n).sum(axis=1) for c in cols], axis=1)
+    meat = g.T @ g * nw / max(nw - 1, 1)
+    cov = inv @ meat @ inv
+    return beta, cov, (1.0 - rss / den) if den > 0 else np.nan, rss
+
+
+def _skew_search(cost: Any) -> tuple[float, float]:
+    """Minimise ``cost(d)`` over the skew grid; parabolic refinement; (d, curvature-based
+    half-width of a unit cost increase)."""
+    grid = np.arange(-MAX_SKEW_S, MAX_SKEW_S + 0.5 * SKEW_STEP_S, SKEW_STEP_S)
+    # coarse pass every 4th point, then the fine grid around the best
+    coarse = grid[::4]
+    cc = np.array([cost(d) for d in coarse])
+    j = int(np.nanargmin(cc))
+    lo = max(0, 4 * j - 4)
+    hi = min(grid.size, 4 * j + 5)
+    fine = grid[lo:hi]
+    cf = np.array([cost(d) for d in fine])
+    k = int(np.nanargmin(cf))
+    d = float(fine[k])
+    if 0 < k < fine.size - 1:
+        y0, y1, y2 = cf[k - 1], cf[k], cf[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            d += 0.5 * SKEW_STEP_S * (y0 - y2) / den
+            return d, float(den / SKEW_STEP_S**2)
+    return d, math.nan
+
+
+def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
+                      ) -> tuple[InertiaEstimate, InertiaEstimate]:
+    """I2 from the machine-side and I1 from the drive-side equation of motion.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Signal table: ``time`` s, ``torque`` N·m, ``speed_in``/``speed_out`` rad/s, and
+        ``load_torque`` N·m (for I2) and/or ``drive_torque`` N·m (for I1; else the governed
+        engine law is assumed).
+    rate : float
+        Sample rate, Hz.
+    skew : bool
+        Estimate each speed channel's delay against the torque.
+
+    Returns
+    -------
+    (InertiaEstimate, InertiaEstimate)
+        Drive side (I1), machine side (I2).
+    """
+    t = table["time"].to_numpy(dtype=float)
+    dt = 1.0 / rate
+    w = max(int(round(WINDOW_S * rate)), 16)
+    tq = table["torque"].to_numpy(dtype=float)
+    out = []
+    for side in ("I1", "I2"):
+        speed = "speed_in" if side == "I1" else "speed_out"
+        need = ["torque", speed] + (["load_torque"] if side == "I2" else [])
+        if side == "I2" and "load_torque" not in table.columns:
+            out.append(InertiaEstimate(side, math.nan, math.nan, why=(
+                "not identifiable: the machine's load torque is not recorded; map "
+                "load_torque (the machine's input torque transducer) to identify I2 from "
+                "I2·ω̇2 = T − T_L")))
+            continue
+        if speed not in table.columns:
+            out.append(InertiaEstimate(side, math.nan, math.nan,
+                                       why=f"not identifiable: no {speed} channel"))
+            continue
+        drive = side == "I1" and "drive_torque" in table.columns
+        if drive:
+            need.append("drive_torque")
+        ok = np.ones(t.size, dtype=bool)
+        for ch in need:
+            ok &= np.isfinite(table[ch].to_numpy(dtype=float))
+        runs = [(a, b) for a, b in _runs(ok) if b - a >= w]
+        if not runs:
+            out.append(InertiaEstimate(side, math.nan, math.nan, why=(
+                f"not identifiable: no stretch of {WINDOW_S:g} s without a gap in "
+                + ", ".join(need))))
+            continue
+        n_used = sum(b - a for a, b in runs)
+        step = max(1, n_used // MAX_SAMPLES)
+        win = _Windows(runs, w, step, margin=int(math.ceil(MAX_SKEW_S * rate)) + 2)
+        if win.n_windows == 0:
+            out.append(InertiaEstimate(side, math.nan, math.nan, why=(
+                f"not identifiable: no stretch of {WINDOW_S:g} s without a gap in "
+                + ", ".join(need))))
+            continue
+        om = table[speed].to_numpy(dtype=float)
+        if side == "I2":
+            force = tq - table["load_torque"].to_numpy(dtype=float)
+        elif drive:
+            force = table["drive_torque"].to_numpy(dtype=float) - tq
+        else:
+            force = -tq
+        integ = np.zeros(t.size)
+        theta = np.zeros(t.size)
+        for a, b in runs:
+            integ[a:b] = _cumtrapz(np.nan_to_num(force[a:b]), dt)
+            if side == "I1" and not drive:
+                theta[a:b] = _cumtrapz(om[a:b] - np.mean(om[a:b]), dt)
+        governed = side == "I1" and not drive
+        # the speed is delayed by d: ω_meas(t) = ω(t − d) = F(t − d)/I. The smooth integral
+        # is shifted, never the noisy speed: interpolating a noisy signal at a fractional
+        # shift averages its noise and makes every half-sample shift look better
+        y_w = win.detrend(om)
+        th_w = win.detrend(theta) if governed else None
+
+        def fit_at(d: float, cov_needed: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
+            xs = [win.detrend(integ, t, -d)]
+            if th_w is not None:
+                xs.append(th_w)
+            return _regress(y_w, xs, cov_needed)
+
+        d_est, curv = 0.0, math.nan
+        if skew:
+            d_est, curv = _skew_search(lambda d: fit_at(d)[3])
+        beta, cov, r2, rss = fit_at(d_est, True)
+        nres = win.idx.size
+        s2 = rss / max(nres - len(beta), 1)
+        # skew standard error from the cost curvature, inflated like the coefficients
+        # (cluster-robust over naive)
+        fx = win.detrend(integ, t, -d_est).ravel()
+        naive = s2 / float(np.einsum("i,i->", fx, fx))
+        infl = math.sqrt(max(cov[0, 0] / naive, 1.0)) if naive > 0 else 1.0
+        d_se = (math.sqrt(2.0 * s2 / curv) * infl) if np.isfinite(curv) and curv > 0 \
+            else math.nan
+        b0 = float(beta[0])
+        extra: dict[str, float] = {"windows": float(win.n_windows)}
+        if governed and len(beta) > 1:
+            extra["governor_gain"] = float(-beta[1] / b0) if b0 != 0 else math.nan
+        if not np.isfinite(b0) or b0 <= 0 or not np.isfinite(cov[0, 0]):
+            out.append(InertiaEstimate(side, math.nan, math.nan, d_est, d_se, r2, extra,
+                                       why=_why_not(side, b0, r2)))
+            continue
+        inertia = 1.0 / b0
+        se = math.sqrt(max(float(cov[0, 0]), 0.0)) / b0**2
+        est = InertiaEstimate(side, inertia, se, d_est, d_se, r2, extra)
+        if se > inertia:
+            est.why = _why_not(side, b0, r2)
+        out.append(est)
+    return out[0], out[1]
+
+
+def _why_not(side: str, b0: float, r2: float) -> str:
+    if side == "I1":
+        return ("not identifiable: the drive-side speed does not follow the shaft torque "
+                f"(R² = {r2:.2g}); the drive acts like a speed source or the engine is not "
+                "governed as assumed; map drive_torque (EEC1 actual engine percent torque × "
+                "EC1 reference torque) to identify I1")
+    return (f"not identifiable: the machine-side speed does not follow T − T_L (R² = {r2:.2g}); "
+            "check the load_torque sign and channel")
+
+
+def align_speeds(table: pd.DataFrame, skews: dict[str, float]) -> pd.DataFrame:
+    """A copy of the table with each speed channel shifted by its skew, ``ω(t + d)``, so
+    that it lines up with the torque; the last ``d`` seconds of every finite run (where
+    the shift would need data past the run) become NaN, never extrapolated."""
+    out = table.copy()
+    t = table["time"].to_numpy(dtype=float)
+    for ch, d in skews.items():
+        if ch not in out.columns or d == 0.0 or not np.isfinite(d):
+            continue
+        x = out[ch].to_numpy(dtype=float)
+        y = np.full_like(x, np.nan)
+        for a, b in _runs(np.isfinite(x)):
+            tt = t[a:b]
+            q = tt + d
+            v = np.interp(q, tt, x[a:b])
+            v[(q < tt[0]) | (q > tt[-1])] = np.nan
+            y[a:b] = v
+        out[ch] = y
+    out.attrs = dict(table.attrs)
+    return out
