@@ -202,7 +202,9 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         if pitch == 0.0 and n_iv > 1:
             # a sprag re-engages the free play above the lowest twist before the interval
             run_min = np.minimum.accumulate(yy)
-            starts = [int(np.flatnonzero(lab == s)[0]) for s in range(1, n_iv)]
+            labs, first = np.unique(lab, return_index=True)
+            where = dict(zip(labs.tolist(), first.tolist(), strict=True))
+            starts = [int(where[s]) for s in range(1, n_iv)]
             g = np.median([eng[s] - run_min[a] for s, a in zip(range(1, n_iv), starts,
                                                                  strict=True)])
             if gap_known is None:

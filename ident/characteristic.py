@@ -89,7 +89,7 @@ ANNEAL = (0.3, 0.1, 0.03)
 #: steps and the covariance use all)
 GRID_SAMPLES = 10_000
 ANNEAL_SAMPLES = 10_000
-POLISH_SAMPLES = 40_000
+POLISH_SAMPLES = 20_000
 #: samples of the final Gauss-Newton stage, the drift spline and the covariance (evenly
 #: spaced; a 1 kHz record of 1-10 Hz driveline modes is oversampled, and every m-th sample
 #: keeps the information of the band the laws describe while making the cost independent
@@ -418,7 +418,7 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
 
 
 def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter: int = 3,
-                  project: Any = None
+                  project: Any = None, covariance: bool = True
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Gauss-Newton steps on all samples (bounded, step halving), covariance at the end."""
     v = p.valuesdict()
@@ -427,6 +427,8 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
     info: dict[str, Any] = {"gn_steps": 0}
     jac = np.zeros((r.size, 0))
     for it in range(n_iter + 1):
+        if it == n_iter and not covariance:
+            break
         jac = _jacobian(prob, v, names, p, r)
         if it == n_iter or not names:
             break
@@ -454,6 +456,8 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
     out = p.copy()
     for n in names:
         out[n].value = v[n]
+    if not covariance:
+        return out, None, info
     if project is not None and jac.shape[1]:
         jac = project(jac)
     cov, cinfo = _covariance(jac, r, prob.tq.size, names, prob.prior)
@@ -469,7 +473,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                        twist_source: TwistSource = "auto", lowpass: float | None = None,
                        global_stage: bool = True, name: str = "signal table",
                        pitch: float | None = None,
-                       drift_tau: float | None = DEFAULT_TAU) -> EstimatorOutput:
+                       drift_tau: float | None = DEFAULT_TAU,
+                       cache: dict[str, Any] | None = None) -> EstimatorOutput:
     """Fit a candidate model's torque law to the measured torque, twist and twist rate.
 
     Parameters
@@ -505,6 +510,9 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         Knot spacing of the twist-offset spline (:mod:`ident.drift`), s; default
         :data:`ident.drift.DEFAULT_TAU`. ``None`` models the drift as offset + line only.
         Used with a speed-integrated twist only (angles carry no integrated noise).
+    cache : dict, optional
+        Shared between the candidates of one record (:func:`ident.fit`): the reconstructed
+        twist and the spline basis are built once. The table must not change in between.
 
     Returns
     -------
@@ -521,8 +529,13 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     if model not in MODELS:
         raise IdentificationError(f"unknown model {model!r}; expected one of "
                                   f"{', '.join(MODELS)}")
-    rec = reconstruct_twist(table, source=twist_source, nan_policy=nan_policy,
-                            lowpass=lowpass, name=name)
+    rkey = ("record", id(table), twist_source, nan_policy, lowpass)
+    rec = cache.get(rkey) if cache is not None else None
+    if rec is None:
+        rec = reconstruct_twist(table, source=twist_source, nan_policy=nan_policy,
+                                lowpass=lowpass, name=name)
+        if cache is not None:
+            cache[rkey] = rec
     sigma = noise_scale(rec.torque)
     span = float(np.ptp(rec.torque))
     sigma = max(sigma, 1e-6 * span, 1e-12)
@@ -535,7 +548,14 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
             pitches = [float(params["pitch"].value)]
         else:
             pitches = [math.inf, 0.0]
-    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau)
+            if (model == "freeplay-overrun" and rec.source == "speeds"
+                    and not (params is not None and "twist_offset" in params
+                             and not params["twist_offset"].vary)):
+                # with a speed-integrated twist and p = ∞ the free play is the offset's
+                # twin (the fit is the overrun candidate's, shifted): only the sprag can
+                # separate them, so only the sprag is fitted
+                pitches = [0.0]
+    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau, cache)
             for pp in pitches]
     out = min(outs, key=lambda o: o.bic)
     if len(outs) > 1:
@@ -548,7 +568,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
 
 def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
-             drift_tau: float | None = None) -> EstimatorOutput:
+             drift_tau: float | None = None, cache: dict[str, Any] | None = None
+             ) -> EstimatorOutput:
     """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
     span = float(np.ptp(rec.torque))
     p = default_parameters(model, rec.n_segments, rec.source == "angles",
@@ -720,9 +741,12 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     full = _Problem(model, rec, sigma, _subsample(n_all, FINAL_SAMPLES), slip, pitch, smooth)
     var_names = [n for n in res.params if res.params[n].vary and res.params[n].expr is None]
     full.prior = psub.prior
-    p, covar, gn = _gauss_newton(full, res.params, var_names)
-    if drift_tau and rec.source == "speeds":
-        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra)
+    drift = bool(drift_tau and rec.source == "speeds")
+    p, covar, gn = _gauss_newton(full, res.params, var_names, n_iter=2 if drift else 3,
+                                 covariance=not drift)
+    if drift:
+        assert drift_tau is not None
+        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache)
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
@@ -786,7 +810,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
 
 
 #: Gauss-Newton rounds of the twist-offset spline and the law parameters
-DRIFT_ROUNDS = 8
+DRIFT_ROUNDS = 4
 
 
 def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -813,15 +837,22 @@ def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]
 
 
 def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau: float,
-                  gn: dict[str, Any], extra: dict[str, Any]
+                  gn: dict[str, Any], extra: dict[str, Any],
+                  cache: dict[str, Any] | None = None
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Alternate the twist-offset spline (:mod:`ident.drift`) and Gauss-Newton steps of the
     law parameters; the covariance at the end has the spline's column space projected out
     of the parameter Jacobian (the joint fit's covariance)."""
     from ident.drift import DriftSpline, project_out, solve_correction
 
-    spl = DriftSpline(full.t, full.seg, tau)
+    key = ("spline", full.t.size, float(full.t[0]), float(full.t[-1]), tau)
+    spl = cache.get(key) if cache is not None else None
+    if spl is None:
+        spl = DriftSpline(full.t, full.seg, tau)
+        if cache is not None:
+            cache[key] = spl
     if spl.n_coef == 0:
+        p, covar, gn = _gauss_newton(full, p, var_names, n_iter=1)
         extra["drift_spline"] = {"tau_s": tau, "coefficients": 0}
         return p, None, gn
     coef = np.zeros(spl.n_coef)
@@ -839,11 +870,15 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         full.y0 = full.y0 + dy
         full.ys = full.ys + dy
         full.yd = full.yd + spl.rate_basis @ a
-        design_final = design
+        last = (rounds == DRIFT_ROUNDS
+                or float(np.sqrt(np.mean(dy ** 2))) < 1e-3 * ystd)
+        if last:
+            # the covariance at the solution, with the spline's columns projected out
+            design = spl.design(*(g / full.sigma for g in _gains(full, p.valuesdict())))
         p, covar, gn = _gauss_newton(
-            full, p, var_names, n_iter=2,
-            project=lambda j, d=design_final: _project_rows(j, d, spl.penalty, project_out))
-        if float(np.sqrt(np.mean(dy ** 2))) < 1e-4 * ystd:
+            full, p, var_names, n_iter=2, covariance=last,
+            project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out))
+        if last:
             break
     # the spline's constant and linear parts are the offsets' and the drift's: those are
     # no longer separately determined (their values only place the spline)

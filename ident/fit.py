@@ -140,13 +140,13 @@ def _states(out: EstimatorOutput) -> tuple[EventStats | None, EventStats | None]
 
 def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline | None,
          params: lmfit.Parameters | None, method: str,
-         start: Mapping[str, float] | None, drift_tau: float | None = DEFAULT_TAU
-         ) -> EstimatorOutput:
+         start: Mapping[str, float] | None, drift_tau: float | None = DEFAULT_TAU,
+         cache: dict[str, Any] | None = None) -> EstimatorOutput:
     if estimator == "characteristic":
         from ident.characteristic import fit_characteristic
 
         return fit_characteristic(table, model, params=params, method=method,
-                                  nan_policy="omit", drift_tau=drift_tau)
+                                  nan_policy="omit", drift_tau=drift_tau, cache=cache)
     from ident.dynamic import fit_dynamic
 
     return fit_dynamic(table, model, driveline=driveline, params=params, method=method,
@@ -189,7 +189,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
         method: str = "least_squares", operating_point: bool = True,
         nan_policy: NanPolicy = "split", skew: bool = True,
-        drift_tau: float | None = DEFAULT_TAU) -> FitResult:
+        drift_tau: float | None = DEFAULT_TAU, threads: int = 2) -> FitResult:
     """Identify the driveline's parameters from a signal table.
 
     Parameters
@@ -223,6 +223,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     drift_tau : float or None
         Knot spacing of the twist-offset spline, s (:mod:`ident.drift`); ``None``: offset
         and linear drift only.
+    threads : int
+        Candidates fitted at once (threads; the compiled laws release the GIL).
     """
     t0 = time.perf_counter()
     validate_signal_table(table, required=("torque",), source="fit")
@@ -272,36 +274,54 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}
     cands: list[dict[str, Any]] = []
+    cache: dict[str, Any] = {}
+
+    def one(m: str) -> EstimatorOutput | IdentificationError:
+        try:
+            o = _run(first, table, m, driveline, params, method, None, drift_tau, cache)
+            tries = 0
+            while _evaluation_limit(o) and tries < REFITS and first == "characteristic":
+                # a candidate that ran out of evaluations has not lost: refit it from its
+                # current values, with the start and grid stages again
+                tries += 1
+                start = lmfit.Parameters()
+                for name, q in o.params.items():
+                    if q.vary and q.expr is None and np.isfinite(q.value) and \
+                            not name.startswith("twist_offset_"):
+                        start.add(name, value=q.value, min=q.min, max=q.max)
+                if params is not None:
+                    for name, q in params.items():
+                        start[name] = q
+                o2 = _run(first, table, m, driveline, start, method, None, drift_tau, cache)
+                o2.extra["refits"] = tries
+                o = o2 if (o2.success or o2.bic < o.bic) else o
+            return o
+        except IdentificationError as exc:
+            return exc
+
     with threadpool_limits(1):
-        for m in models:
-            try:
-                o = _run(first, table, m, driveline, params, method, None, drift_tau)
-                tries = 0
-                while _evaluation_limit(o) and tries < REFITS and first == "characteristic":
-                    # a candidate that ran out of evaluations has not lost: refit it from its
-                    # current values, with the start and grid stages again
-                    tries += 1
-                    start = lmfit.Parameters()
-                    for name, q in o.params.items():
-                        if q.vary and q.expr is None and np.isfinite(q.value) and \
-                                not name.startswith("twist_offset_"):
-                            start.add(name, value=q.value, min=q.min, max=q.max)
-                    if params is not None:
-                        for name, q in params.items():
-                            start[name] = q
-                    o2 = _run(first, table, m, driveline, start, method, None, drift_tau)
-                    o2.extra["refits"] = tries
-                    o = o2 if (o2.success or o2.bic < o.bic) else o
-            except IdentificationError as exc:
-                if len(models) == 1:
-                    raise
-                cands.append({"model": m, "success": False, "bic": None, "aic": None,
-                              "message": str(exc), "why": f"not fitted: {exc}"})
-                continue
-            outs[m] = o
-            cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
-                          "message": o.message, "n_free": o.n_free,
-                          "refits": int(o.extra.get("refits", 0))})
+        # the first candidate fills the shared cache (twist, spline basis); the others run
+        # two at a time (the compiled laws release the GIL)
+        results = {models[0]: one(models[0])}
+        if len(models) > 1 and threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(threads) as pool:
+                results.update(zip(models[1:], pool.map(one, models[1:]), strict=True))
+        else:
+            results.update({m: one(m) for m in models[1:]})
+    for m in models:
+        o = results[m]
+        if isinstance(o, IdentificationError):
+            if len(models) == 1:
+                raise o
+            cands.append({"model": m, "success": False, "bic": None, "aic": None,
+                          "message": str(o), "why": f"not fitted: {o}"})
+            continue
+        outs[m] = o
+        cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
+                      "message": o.message, "n_free": o.n_free,
+                      "refits": int(o.extra.get("refits", 0))})
     t_sel = time.perf_counter()
     ok = {m: o for m, o in outs.items() if o.success}
     if not ok:

@@ -93,7 +93,7 @@ def _law1(code: int, k: float, c: float, gap: float, k1: float, ts: float, w: fl
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _torque_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: float,
                    eps: float, y: np.ndarray, yd: np.ndarray, out: np.ndarray) -> None:
     w = eps
@@ -102,7 +102,7 @@ def _torque_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: flo
         out[i] = _law1(code, k, c, gap, k1, ts, w, wt, y[i], yd[i])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def residual_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: float,
                     eps: float, drift: float, scale: float, offsets: np.ndarray,
                     pitch: float, y0: np.ndarray, yd: np.ndarray, t: np.ndarray,
@@ -188,7 +188,7 @@ def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _memory_kernel(y: np.ndarray, pitch: float, off0: float, out: np.ndarray) -> None:
     o = off0
     inf = pitch >= 1e300
