@@ -123,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lengths", default="1,3,10", help="recording lengths, minutes")
     ap.add_argument("--timeout", type=float, default=900.0, help="per process run, s")
     ap.add_argument("--keep", metavar="DIR", help="work in DIR and keep the recordings")
+    ap.add_argument("--warm", choices=["each", "first"], default="each",
+                    help="warm-up run before every timed fit, or only at the first length "
+                    "(the numba cache is then warm for the longer ones)")
     args = ap.parse_args(argv)
     lengths = [1.0] if args.quick else [float(x) for x in args.lengths.split(",")]
 
@@ -133,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"ptoid --help start-up: {min(h.wall, h2.wall):.2f} s (peak RSS {h2.rss_mb:.0f} MB)")
 
     rows = []
-    for minutes in lengths:
+    for i, minutes in enumerate(lengths):
         dur = 60.0 * minutes
         rec = work / f"run{minutes:g}min" / "run.blf"
         rec.parent.mkdir(exist_ok=True)
@@ -150,7 +153,10 @@ def main(argv: list[str] | None = None) -> int:
         for label, extra in forms.items():
             js = rec.parent / f"fit-{label.strip('-')}.json"
             cmd = [PTOID, "fit", str(rec), *extra, "--json", str(js)]
-            warm = timed(cmd, args.timeout, rec.parent)  # warms the numba cache
+            if i == 0 or args.warm == "each":
+                warm = timed(cmd, args.timeout, rec.parent)  # warms the numba cache
+            else:
+                warm = Run(float("nan"), float("nan"), 0)
             if warm.rc is None or warm.rc != 0:
                 run, summ = warm, ("—", float("nan"), float("nan"))
                 cold = float("nan")
