@@ -260,8 +260,10 @@ def make_streams(truth: TruthSignals, rng: np.random.Generator, setup: SensorSet
                                           setup.rho["shaft"])
     ml = setup.gain * load + off_l + ar1(rng, ti.size, setup.sigma["load"], setup.rho["load"])
     data = np.full((ti.size, 8), 0xFF, dtype=np.uint8)
-    _u16(data, 0, np.clip(np.round(ms / TORQUE_STEP), -32768, 32767))
-    _u16(data, 2, np.clip(np.round(ml / TORQUE_STEP), -32768, 32767))
+    for v in (ms, ml):
+        assert np.max(np.abs(v)) < 32767 * TORQUE_STEP, "torque beyond the DBC range"
+    _u16(data, 0, np.round(ms / TORQUE_STEP))
+    _u16(data, 2, np.round(ml / TORQUE_STEP))
     data[:, 4] = np.arange(ti.size) % 256
     data[:, 5] = 0xF0  # status 0 (ok), upper nibble not used
     streams.append(Stream("TorqueTelemetry", logged(ti + lat_t), ID_TORQUE, data,

@@ -1,0 +1,160 @@
+"""Acceptance test of ``ident.fit`` on the independent corpus (issue 9, item 1).
+
+Every recording of :mod:`.cases` (made without ptoid's simulator, writers or sensor models:
+see :mod:`.generate`, :mod:`.reference`, :mod:`.sensors`) is ingested with its
+``*.signals.toml`` and fitted with ``ident.fit(table)`` — default options: ``model="auto"``,
+no driveline, no truth. Only then is the result compared with the truth:
+
+* the selected model equals the true element set in ≥ 95 % of the cases (three inertias
+  fitted as two count as ``linear``);
+* where the model is right: k within 1 %, c within 5 %, backlash / free play within 5 %,
+  slip torque within 3 %, k1 within 10 %;
+* in every case: I1 and I2 within 5 %, the model's first natural frequency within 1 % of the
+  truth (three inertias: the lower natural frequency of the three-inertia model, with
+  I1_eff = I0 + I1 as the I1 truth);
+* interval coverage of the 95 % intervals (``parameters[name].ci95``) of the varied physical
+  parameters (the true model's k, c, backlash, freeplay, slip_torque, k1 and I1, I2 in every
+  case; a parameter not reported or without interval does not cover): share ≥ 90 % AND
+  count ≥ the 1 % lower quantile of Binomial(N, 0.95) (``scipy.stats.binom.ppf``);
+* ``reliable`` is True for every in-model case (all but the three-inertia ones);
+* every fit returns (its time is recorded in the score table, not asserted).
+
+Note on the truth: the torque telemetry has one common gain error of ±0.5-1 % on shaft and
+load torque (see :mod:`.sensors`). The truth is the physical value, so every
+torque-derived parameter (k, c, T_s, k1, I1, I2) carries that calibration error, which no
+fit can remove from the data; f_n and angles do not. The gain of each case is in its
+``truth.json`` (``sensors.gain``, ``apparent_with_gain``).
+
+The tolerances are the issue's; do not loosen them here to make the fit pass.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import binom
+
+from . import score
+from .cases import CASES
+
+TOLERANCES = {"k": 0.01, "c": 0.05, "backlash": 0.05, "freeplay": 0.05, "slip_torque": 0.03,
+              "k1": 0.10, "I1": 0.05, "I2": 0.05, "fn": 0.01}
+MODEL_RIGHT_SHARE = 0.95
+COVERAGE_SHARE = 0.90
+COVERAGE_NOMINAL = 0.95
+COVERAGE_QUANTILE = 0.01
+
+NAMES = [c.name for c in CASES]
+IN_MODEL = [c.name for c in CASES if c.in_model]
+CHANNELS = ("time", "torque", "speed_in", "speed_out", "load_torque")
+
+
+@pytest.fixture(scope="module")
+def evaluation(fits, truths, corpus_dir: Path) -> dict:
+    ev = score.evaluate(fits, truths, TOLERANCES)
+    text = score.table(ev, TOLERANCES, MODEL_RIGHT_SHARE)
+    (corpus_dir.parent / "last_score.txt").write_text(text + "\n")
+    print("\n" + text)
+    return ev
+
+
+def _row(ev: dict, name: str) -> dict:
+    return next(r for r in ev["rows"] if r["case"] == name)
+
+
+# -- the corpus itself (independent of ident) ---------------------------------------------
+def test_corpus_size_and_spread():
+    assert len(CASES) >= 30
+    models = {c.model for c in CASES}
+    assert models == {"linear", "backlash", "overrun", "freeplay-overrun", "slip", "hardening"}
+    assert {c.fmt for c in CASES} == {"blf", "asc", "log", "mcap"}
+    assert any(c.variant == "3as2" for c in CASES)
+    assert max(c.duration for c in CASES) >= 600 and min(c.duration for c in CASES) >= 20
+    assert sum(20 <= c.duration <= 60 for c in CASES) > len(CASES) / 2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_truth_elements_act(truths, name):
+    """The element of each case acts in the record (else its label would be wrong)."""
+    tr = truths[name]
+    p, a = tr["parameters"], tr["activity"]
+    assert 2000 <= p["k"] <= 8000 and 20 <= p["c"] <= 80
+    assert 5 <= p["I1"] <= 20 and 20 <= p["I2"] <= 50
+    assert 1.5 < tr["natural_frequency_hz"] < 8.0
+    m = tr["model"]
+    if m == "backlash":
+        assert math.radians(0.5) <= p["backlash"] <= math.radians(2.0)
+        assert a["free_share"] > 0.01 and a["negative_contact_share"] > 0.005
+    elif m in ("overrun", "freeplay-overrun"):
+        assert a["disengaged_share"] > 0.01 and a["disengagements"] >= 3
+    elif m == "slip":
+        assert a["slip_events"] >= 2 and p["slip_torque"] > tr["load"]["mean_Nm"]
+    elif m == "hardening":
+        assert a["stiffness_rise"] >= 0.2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_recording_ingests(corpus_dir, truths, name):
+    """``pipelines.ingest`` reads every recording into SI, p.t.o.-referred channels."""
+    from pipelines.ingest import ingest
+
+    tr = truths[name]
+    tab = ingest(corpus_dir / tr["file"], corpus_dir / tr["signals"]).table
+    for ch in CHANNELS:
+        assert ch in tab.columns, f"{ch} missing; columns {list(tab.columns)}"
+    assert abs(float(tab["time"].iloc[-1]) - tr["duration_s"]) < 0.1
+    om = tr["drive"]["mean_speed_rad_s"]
+    for ch in ("speed_in", "speed_out"):
+        v = tab[ch].to_numpy(dtype=float)
+        assert np.mean(np.isfinite(v)) > 0.95
+        assert abs(np.nanmean(v) / om - 1.0) < 0.02, ch
+    # the load transducer: gain·T_L + offset (sensors.py), in N·m
+    sen = tr["sensors"]
+    expect = sen["gain"] * tr["load"]["mean_Nm"] + sen["torque_offsets_Nm"]["load"]
+    got = float(np.nanmean(tab["load_torque"].to_numpy(dtype=float)))
+    assert abs(got - expect) < 0.05 * tr["load"]["sd_Nm"] + 2.0
+
+
+# -- the identification ---------------------------------------------------------------------
+def test_every_fit_returns(evaluation):
+    errors = evaluation["summary"]["errors"]
+    assert not errors, "\n".join(f"{k}: {v}" for k, v in errors.items())
+
+
+def test_model_selection(evaluation):
+    s = evaluation["summary"]
+    wrong = [f"{r['case']}: {r['true_model']} → {r['fitted_model']}"
+             for r in evaluation["rows"] if not r["model_ok"]]
+    assert s["model_right_share"] >= MODEL_RIGHT_SHARE, (
+        f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_parameters(evaluation, name):
+    r = _row(evaluation, name)
+    assert r["error"] is None, r["error"]
+    bad = {p: f"{100 * r['errors'][p]:.2f} % > {100 * TOLERANCES[p]:g} %"
+           for p, ok in r["ok"].items() if not ok}
+    assert not bad, f"{name} (true {r['true_model']}, fitted {r['fitted_model']}): {bad}"
+
+
+def test_interval_coverage(evaluation):
+    s = evaluation["summary"]
+    n, hits = s["coverage_n"], s["coverage_hits"]
+    need = int(binom.ppf(COVERAGE_QUANTILE, n, COVERAGE_NOMINAL))
+    missed = [f"{r['case']}:{p}" for r in evaluation["rows"]
+              for p, v in r["covered"].items() if not v]
+    msg = (f"{hits}/{n} intervals cover the truth ({100 * hits / n:.1f} %); need ≥ "
+           f"{100 * COVERAGE_SHARE:g} % and ≥ {need} (1 % quantile of Binomial({n}, 0.95)); "
+           f"not covered: {', '.join(missed)}")
+    assert hits / n >= COVERAGE_SHARE, msg
+    assert hits >= need, msg
+
+
+@pytest.mark.parametrize("name", IN_MODEL)
+def test_reliable(evaluation, name):
+    r = _row(evaluation, name)
+    assert r["reliable"] is True, f"{name}: reliable = {r['reliable']}; {r['warnings']}"
