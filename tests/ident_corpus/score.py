@@ -28,9 +28,8 @@ SHORT = {"backlash": "γ0", "freeplay": "fp", "slip_torque": "Ts", "k1": "k1"}
 
 def fit_case(corpus: str, case_name: str) -> dict:
     """Ingest and fit one recording (default options); a JSON-ready summary."""
-    from pipelines.ingest import ingest
-
     import ident
+    from pipelines.ingest import ingest
 
     case = next(c for c in CASES if c.name == case_name)
     fname = f"{case.name}.{case.fmt}"
@@ -191,7 +190,7 @@ def table(ev: dict, tol: dict, model_share: float = 0.95) -> str:
         e = r["errors"]
         el = [p for p in r["errors"] if p in SHORT]
         elem = f"{SHORT[el[0]]} {_pct(e[el[0]]).strip()}" if el else ""
-        mark = lambda p: ("" if r["ok"].get(p, True) else "*")  # noqa: E731
+        mark = lambda p, r=r: ("" if r["ok"].get(p, True) else "*")  # noqa: E731
         cov = " ".join(f"{SHORT.get(p, p)}{'✓' if v else '✗'}" for p, v in r["covered"].items())
         fitted = r["fitted_model"] or ("ERROR" if r["error"] else "?")
         mm = " " if r["model_ok"] else "✗"
