@@ -199,7 +199,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r1.rss_mb / r0.rss_mb:.2f}× peak RSS (linear would be {m1 / m0:g}×)")
     ten = [(lab, r) for m, lab, r, _, _ in rows if m == 10.0 and lab.startswith("fit")]
     for lab, r in ten:
-        t = "TIMEOUT" if r.rc is None else (f"{r.wall:.1f} s" if r.rc == 0 else r.status)
+        if r.rc not in (0, None):
+            print(f"default fit of 10 min ({lab}): refused ({r.status}): {r.err}")
+            continue
+        t = "TIMEOUT" if r.rc is None else f"{r.wall:.1f} s"
         print(f"default fit of 10 min ({lab}): {t} (target < {TARGET_S:g} s: "
               f"{'ok' if r.rc == 0 and r.wall < TARGET_S else 'MISSED'}), peak RSS "
               f"{r.rss_mb:.0f} MB (target < {TARGET_MB:g} MB: "
