@@ -534,6 +534,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     if rec is None:
         rec = reconstruct_twist(table, source=twist_source, nan_policy=nan_policy,
                                 lowpass=lowpass, name=name)
+        if drift_tau and rec.source == "speeds" and rec.scale_basis is not None:
+            rec = _orthogonal_scale_basis(rec, drift_tau)
         if cache is not None:
             cache[rkey] = rec
     sigma = noise_scale(rec.torque)
@@ -580,10 +582,11 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         p["pitch"].set(value=pitch, vary=False)
     vary_off = p["twist_offset"].vary
     vary_drift = p["twist_drift"].vary
-    # with the drift spline the scale basis is left out unless the caller frees it: its
-    # integrated drive-speed noise is a random walk of its own that trades off against the
-    # spline, and what a scale mismatch adds beyond a drift is a fraction of it of the
-    # drive-side angle fluctuation (0.5 % of it for a 0.5 % ratio error)
+    # with the drift spline the scale basis is left out unless the caller frees it: even
+    # with its slow part projected out it follows the drive-side angle fluctuation, which
+    # under a narrow-band load moves with the twist itself and trades off against k; what
+    # a scale mismatch adds beyond a drift is that fluctuation times the error (0.2 % of
+    # it for a 0.2 % ratio error), below the tolerances of k
     if drift_tau and rec.source == "speeds" and "twist_scale" not in given:
         p["twist_scale"].set(value=0.0, vary=False)
     vary_scale = p["twist_scale"].vary and rec.scale_basis is not None
@@ -899,6 +902,34 @@ def _project_rows(jac: np.ndarray, design: Any, penalty: Any, project_out: Any) 
     out = np.array(jac, order="F", copy=True)
     out[:n] = project_out(jac[:n], design, penalty)
     return out
+
+
+def _orthogonal_scale_basis(rec: TwistRecord, tau: float) -> TwistRecord:
+    """The record with the spline space projected out of the speed-scale basis.
+
+    The basis ``∫(ω_in − ω̄_in)dt`` carries the integrated drive-speed noise, a random walk
+    whose slow part the drift spline models as well; the two would trade off (and an
+    alternating fit would crawl). Its least-squares spline part is removed from the basis
+    (and the derivative from its rate), so that ``twist_scale`` keeps only what a scale
+    mismatch adds above the spline's band: ``ε·`` the drive-side angle fluctuation.
+    """
+    import dataclasses
+
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spla
+
+    from ident.drift import DriftSpline
+
+    assert rec.scale_basis is not None and rec.scale_rate is not None
+    spl = DriftSpline(rec.time, rec.segment, tau)
+    if spl.n_coef == 0:
+        return rec
+    bb = spl.basis
+    lhs = (bb.T @ bb).tocsc()
+    lhs = lhs + 1e-9 * float(lhs.diagonal().mean()) * sps.identity(spl.n_coef, format="csc")
+    a = np.asarray(spla.spsolve(lhs, bb.T @ rec.scale_basis), dtype=float)
+    return dataclasses.replace(rec, scale_basis=rec.scale_basis - bb @ a,
+                               scale_rate=rec.scale_rate - spl.rate_basis @ a)
 
 
 def _smoothed(rec: TwistRecord) -> tuple[np.ndarray, np.ndarray]:

@@ -253,9 +253,9 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     rate = validate_signal_table(table, required=("torque",), source="fit")
     notes: list[str] = []
     inert: tuple[InertiaEstimate, InertiaEstimate] | None = None
-    from_speeds = not ({"angle_in", "angle_out"} <= set(table.columns))
+    with_speeds = {"speed_in", "speed_out"} <= set(table.columns)
     t_in = time.perf_counter()
-    if estimator != "dynamic" and from_speeds:
+    if estimator != "dynamic" and with_speeds:
         with threadpool_limits(1):
             inert = estimate_inertias(table, rate, skew=skew)
         shifts = {}
@@ -339,7 +339,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     if estimator == "auto" and first == "characteristic" and inert is not None \
             and driveline is None:
         _attach_inertias(out, inert, params)
-    elif estimator == "auto" and first == "characteristic" and from_speeds is False \
+    elif estimator == "auto" and first == "characteristic" and not with_speeds \
             and "load_torque" in table.columns and driveline is None:
         out = _add_inertias(table, out, best, params, method)
     t_fit = time.perf_counter()

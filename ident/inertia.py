@@ -35,6 +35,8 @@ import pandas as pd
 
 #: window of the per-window detrending, s (removes content below about 1/WINDOW_S Hz)
 WINDOW_S = 4.0
+#: shortest stretch between gaps that is used, s
+MIN_WINDOW_S = 0.5
 #: largest skew searched, s
 MAX_SKEW_S = 0.025
 #: grid step of the skew search, s
@@ -87,28 +89,51 @@ def _cumtrapz(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 class _Windows:
-    """Index windows of ``w`` samples inside the finite runs, with per-window detrending."""
+    """Windows of at most ``w`` samples (and at least ``w_min``) inside the finite runs, as a
+    flat index with a window label per sample, and per-window detrending.
 
-    def __init__(self, runs: list[tuple[int, int]], w: int, step: int, margin: int = 0):
-        starts = [a + margin + i * w for a, b in runs
-                  for i in range(max(b - a - 2 * margin, 0) // w)]
+    Runs shorter than ``w_min`` (between two dropped frames, say) are not used; a run is cut
+    into windows of equal length close to ``w``. ``margin`` samples are kept clear at both
+    ends of every run so that shifted reads stay inside it.
+    """
+
+    def __init__(self, runs: list[tuple[int, int]], w: int, step: int, margin: int = 0,
+                 w_min: int = 16):
         self.margin = margin
-        self.w = w
         self.step = step
-        self.idx = (np.asarray(starts, dtype=np.int64)[:, None]
-                    + np.arange(0, w, step, dtype=np.int64)[None, :])
-        n = self.idx.shape[1]
-        tt = np.arange(n, dtype=float) - 0.5 * (n - 1)
-        self.tt = tt / math.sqrt(float(tt @ tt)) if n > 1 else tt
-
-    @property
-    def n_windows(self) -> int:
-        return int(self.idx.shape[0])
+        idx, lab = [], []
+        g = 0
+        for a, b in runs:
+            a2, b2 = a + margin, b - margin
+            n = b2 - a2
+            if n < w_min:
+                continue
+            # short records: at least four windows where the run allows (the robust
+            # standard error needs several clusters)
+            k = max(1, int(round(n / w)), min(4, n // w_min))
+            edges = np.linspace(a2, b2, k + 1).round().astype(np.int64)
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                ii = np.arange(lo, hi, step, dtype=np.int64)
+                if ii.size < 4:
+                    continue
+                idx.append(ii)
+                lab.append(np.full(ii.size, g, dtype=np.int64))
+                g += 1
+        self.n_windows = g
+        self.idx = np.concatenate(idx) if idx else np.zeros(0, dtype=np.int64)
+        self.lab = np.concatenate(lab) if lab else np.zeros(0, dtype=np.int64)
+        cnt = np.bincount(self.lab, minlength=g).astype(float)
+        self.cnt = np.maximum(cnt, 1.0)
+        pos = self.idx.astype(float)
+        pm = np.bincount(self.lab, pos, minlength=g) / self.cnt
+        self.tc = pos - pm[self.lab]
+        ss = np.bincount(self.lab, self.tc * self.tc, minlength=g)
+        self.tss = np.where(ss > 0, ss, 1.0)
 
     def detrend(self, x: np.ndarray, t: np.ndarray | None = None, d: float = 0.0
                 ) -> np.ndarray:
-        """``x`` on the windows (``x(t + d)`` by linear interpolation when ``d`` ≠ 0), each
-        window with its mean and slope removed (n_windows × n)."""
+        """``x`` on the window samples (``x(t + d)`` by linear interpolation when ``d`` ≠ 0),
+        each window with its mean and slope removed (flat array)."""
         if d and t is not None:
             # uniform grid: x(t + d) = x[i + m + f] by linear interpolation between samples
             q = d / float(t[1] - t[0])
@@ -119,11 +144,15 @@ class _Windows:
             a = (1.0 - f) * x[self.idx + m] + f * x[self.idx + m + 1]
         else:
             a = x[self.idx]
-        a = a - a.mean(axis=1, keepdims=True)
-        return a - (a @ self.tt)[:, None] * self.tt[None, :]
+        g = self.n_windows
+        mean = np.bincount(self.lab, a, minlength=g) / self.cnt
+        a = a - mean[self.lab]
+        slope = np.bincount(self.lab, a * self.tc, minlength=g) / self.tss
+        return a - slope[self.lab] * self.tc
 
 
-def _regress(y: np.ndarray, xs: list[np.ndarray], cov_needed: bool = True) -> tuple[np.ndarray, np.ndarray, float,
+def _regress(y: np.ndarray, xs: list[np.ndarray], lab: np.ndarray, n_windows: int,
+             cov_needed: bool = True) -> tuple[np.ndarray, np.ndarray, float,
                                                              float]:
     """Pooled least squares of detrended windows: coefficients, cluster-robust covariance
     (windows as clusters), R² and the residual sum of squares."""
@@ -146,8 +175,8 @@ def _regress(y: np.ndarray, xs: list[np.ndarray], cov_needed: bool = True) -> tu
     for b, c in zip(beta, cols, strict=True):
         r -= b * c
     rss = float(np.einsum("i,i->", r, r))
-    nw, n = y.shape
-    g = np.stack([(c * r).reshape(nw, n).sum(axis=1) for c in cols], axis=1)
+    nw = n_windows
+    g = np.stack([np.bincount(lab, c * r, minlength=nw) for c in cols], axis=1)
     meat = g.T @ g * nw / max(nw - 1, 1)
     cov = inv @ meat @ inv
     return beta, cov, (1.0 - rss / den) if den > 0 else np.nan, rss
@@ -160,6 +189,8 @@ def _skew_search(cost: Any) -> tuple[float, float]:
     # coarse pass every 4th point, then the fine grid around the best
     coarse = grid[::4]
     cc = np.array([cost(d) for d in coarse])
+    if not np.isfinite(cc).any():
+        return 0.0, math.nan  # a degenerate regression (constant signals): no skew
     j = int(np.nanargmin(cc))
     lo = max(0, 4 * j - 4)
     hi = min(grid.size, 4 * j + 5)
@@ -220,19 +251,16 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
         ok = np.ones(t.size, dtype=bool)
         for ch in need:
             ok &= np.isfinite(table[ch].to_numpy(dtype=float))
-        runs = [(a, b) for a, b in _runs(ok) if b - a >= w]
-        if not runs:
-            out.append(InertiaEstimate(side, math.nan, math.nan, why=(
-                f"not identifiable: no stretch of {WINDOW_S:g} s without a gap in "
-                + ", ".join(need))))
-            continue
+        margin = int(math.ceil(MAX_SKEW_S * rate)) + 2
+        w_min = max(int(round(MIN_WINDOW_S * rate)), 16)
+        runs = [(a, b) for a, b in _runs(ok) if b - a >= w_min + 2 * margin]
         n_used = sum(b - a for a, b in runs)
         step = max(1, n_used // MAX_SAMPLES)
-        win = _Windows(runs, w, step, margin=int(math.ceil(MAX_SKEW_S * rate)) + 2)
-        if win.n_windows == 0:
+        win = _Windows(runs, w, step, margin=margin, w_min=w_min)
+        if win.n_windows < 2:
             out.append(InertiaEstimate(side, math.nan, math.nan, why=(
-                f"not identifiable: no stretch of {WINDOW_S:g} s without a gap in "
-                + ", ".join(need))))
+                f"not identifiable: fewer than two stretches of {MIN_WINDOW_S:g} s without "
+                "a gap in " + ", ".join(need))))
             continue
         om = table[speed].to_numpy(dtype=float)
         if side == "I2":
@@ -259,7 +287,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
             xs = [win.detrend(integ, t, -d)]
             if th_w is not None:
                 xs.append(th_w)
-            return _regress(y_w, xs, cov_needed)
+            return _regress(y_w, xs, win.lab, win.n_windows, cov_needed)
 
         d_est, curv = 0.0, math.nan
         if skew:
@@ -269,7 +297,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
         s2 = rss / max(nres - len(beta), 1)
         # skew standard error from the cost curvature, inflated like the coefficients
         # (cluster-robust over naive)
-        fx = win.detrend(integ, t, -d_est).ravel()
+        fx = win.detrend(integ, t, -d_est)
         naive = s2 / float(np.einsum("i,i->", fx, fx))
         infl = math.sqrt(max(cov[0, 0] / naive, 1.0)) if naive > 0 else 1.0
         d_se = (math.sqrt(2.0 * s2 / curv) * infl) if np.isfinite(curv) and curv > 0 \

@@ -49,15 +49,23 @@ def _angles(model: str) -> bool:
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_recovers_parameters(model: str) -> None:
+@pytest.mark.parametrize("spline", [False, True])
+def test_recovers_parameters(model: str, spline: bool) -> None:
     tab = record(model, angles=_angles(model))
-    out = fit_characteristic(tab, model)
+    out = fit_characteristic(tab, model, drift_tau=4.0 if spline else None)
     _check(out, model)
     assert out.estimator == "characteristic" and out.model == model
     assert out.params["overrun"].value == (1.0 if "overrun" in model else 0.0)
     for name in out.var_names:
+        if spline and not _angles(model) and name.startswith("twist_"):
+            # the spline's constant and slope are the offsets' and the drift's: their
+            # values only place it, and carry no interval
+            assert out.params[name].stderr is None
+            continue
         assert out.params[name].stderr is not None and out.params[name].stderr > 0
-    if not _angles(model):
+    if spline and not _angles(model):
+        assert out.extra["drift_spline"]["coefficients"] > 0
+    if not _angles(model) and not spline:
         # 0.2 % speed_in scale error at ~56.5 rad/s: drift −0.113 rad/s (twist = in − out,
         # the true twist is the measured one minus the error); 5 % (it absorbs e·ω fluct.)
         drift = -2e-3 * tab["speed_in"].mean() / (1 + 2e-3)
@@ -199,9 +207,11 @@ def test_hardening_coefficient_is_bounded_at_zero() -> None:
 def test_intervals_cover_truth_with_sensor_mismatch() -> None:
     # a 0.2 % speed_in scale error: the drift carries its mean-speed part, twist_scale the
     # rest (ε·∫(ω_in − ω̄)dt); the 95 % intervals must cover k and c, and the scale is found
+    # (the scale basis is a nuisance of the offset + line drift model; with the default
+    # drift spline it is fixed, see test_drift_spline_absorbs_a_random_walk)
     for seed in (1, 2):
         tab = record("linear", seed=seed)
-        out = fit_characteristic(tab, "linear")
+        out = fit_characteristic(tab, "linear", drift_tau=None)
         for name, true in (("k", K_TRUE), ("c", C_TRUE)):
             q = out.params[name]
             assert q.stderr is not None

@@ -65,8 +65,18 @@ def test_constant_signals_have_nothing_to_identify() -> None:
 def test_interior_nan_run_is_not_bridged(linear_record) -> None:  # type: ignore[no-untyped-def]
     df = linear_record.copy()
     df.loc[10_000:10_100, "speed_out"] = np.nan
-    with pytest.raises(IdentificationError, match="NaN"):
-        fit(df, "linear", operating_point=False)
+    t = df["time"].to_numpy()
+    # on request a gap is an error naming its span
+    with pytest.raises(IdentificationError, match=f"NaN run in speed_out from {t[10_000]:.6g}"):
+        fit(df, "linear", operating_point=False, nan_policy="raise")
+    # by default the record is split there: two segments, each with its own twist offset,
+    # the span reported, and the parameters as without the gap
+    res = fit(df, "linear", operating_point=False)
+    ref = fit(linear_record, "linear", operating_point=False)
+    assert res.dropped_spans == [(pytest.approx(t[10_000]), pytest.approx(t[10_100]))]
+    assert "twist_offset_1" in res.parameters and "twist_offset_1" not in ref.parameters
+    assert res.value("k") == pytest.approx(ref.value("k"), rel=2e-3)
+    assert any("gap" in n for n in res.notes)
 
 
 def test_backlash_on_a_record_that_never_reverses_is_unidentifiable(linear_record) -> None:  # type: ignore[no-untyped-def]
