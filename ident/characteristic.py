@@ -862,27 +862,47 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
     covar = None
     ystd = max(float(np.std(full.y0)), 1e-12)
     rounds = 0
+    n = full.tq.size
+
+    def cost(v: dict[str, float]) -> float:
+        r = full.residual(v)
+        return float(r @ r)
+
+    best = cost(p.valuesdict())
+    y0, ys, yd = full.y0, full.ys, full.yd
     for rounds in range(1, DRIFT_ROUNDS + 1):
         v = p.valuesdict()
-        r = full.residual(v)[:full.tq.size]
+        r = full.residual(v)[:n]
         gy, gd = _gains(full, v)
         design = spl.design(gy / full.sigma, gd / full.sigma)
         a = solve_correction(design, r, spl.penalty)
-        coef += a
-        dy = spl.basis @ a
-        full.y0 = full.y0 + dy
-        full.ys = full.ys + dy
-        full.yd = full.yd + spl.rate_basis @ a
-        last = (rounds == DRIFT_ROUNDS
-                or float(np.sqrt(np.mean(dy ** 2))) < 1e-3 * ystd)
-        if last:
-            # the covariance at the solution, with the spline's columns projected out
-            design = spl.design(*(g / full.sigma for g in _gains(full, p.valuesdict())))
-        p, covar, gn = _gauss_newton(
-            full, p, var_names, n_iter=2, covariance=last,
-            project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out))
-        if last:
+        # a step of the spline is kept only if it lowers the cost (halving it up to three
+        # times): the linearisation is poor where a contact or a clutch memory switches
+        accepted = False
+        for lam in (1.0, 0.5, 0.25, 0.125):
+            dy = spl.basis @ (lam * a)
+            full.y0, full.ys = y0 + dy, ys + dy
+            full.yd = yd + spl.rate_basis @ (lam * a)
+            q, _, _ = _gauss_newton(full, p, var_names, n_iter=2, covariance=False)
+            c = cost(q.valuesdict())
+            if c < best:
+                accepted = True
+                break
+        if not accepted:
+            full.y0, full.ys, full.yd = y0, ys, yd
             break
+        p, coef = q, coef + lam * a
+        y0, ys, yd = full.y0, full.ys, full.yd
+        small = (best - c) < 1e-6 * best or \
+            float(np.sqrt(np.mean(dy ** 2))) < 1e-3 * ystd
+        best = c
+        if small:
+            break
+    # the covariance at the solution, with the spline's columns projected out
+    design = spl.design(*(g / full.sigma for g in _gains(full, p.valuesdict())))
+    p, covar, gn = _gauss_newton(
+        full, p, var_names, n_iter=1,
+        project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out))
     # the spline's constant and linear parts are the offsets' and the drift's: those are
     # no longer separately determined (their values only place the spline)
     for name in p:

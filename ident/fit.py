@@ -69,8 +69,9 @@ SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", 
 ADEQUATE_FIT_PERCENT = 70.0
 #: largest reduced χ² (noise-scaled residuals) of the inertia fit that is accepted
 MAX_REDUCED_CHI2 = 5.0
-#: BIC differences below this are not evidence for the more complex model (Kass & Raftery)
-BIC_TIE = 2.0
+#: an element is claimed only on strong evidence: a more complex model must lower the BIC
+#: (on the effective sample size) by more than this (Kass & Raftery: 6-10 is "strong")
+BIC_TIE = 6.0
 
 
 def select_model(outs: Mapping[str, EstimatorOutput]) -> str:
