@@ -778,6 +778,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         engaged = np.abs(pred) > 1e-9 * max(span, 1.0)
         extra["disengaged_share"] = float(np.mean(~engaged))
         extra["engaged"] = engaged
+        extra["engaged_time"] = full.t.copy()  # the sample times of the mask, s
     if model in OVERRUN_MODELS and full.memory:
         mem = full.mem
         resets = int(np.count_nonzero(np.abs(np.diff(mem)) > 0.0))

@@ -521,13 +521,61 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
     except IdentificationError as exc:
         note = str(out.extra.get("inertia_fit", ""))
         res.inertia_source = f"{exc}" + (f" ({note})" if note else "")
-    try:
-        est = h1_modal(table) if "load_torque" in table.columns else output_only(table)
-        res.data_estimate = est.to_dict()
-    except IdentificationError as exc:
-        res.data_estimate = {"error": str(exc)}
+    res.data_estimate = _data_estimate(table, out, dis)
     res.reliable, res.warnings = reliability(res, out)
     return res
+
+
+#: an engaged stretch shorter than this is not used by the data-based estimate, s
+MIN_ENGAGED_S = 10.0
+#: margin dropped at both ends of every engaged stretch (the contact transient), s
+ENGAGED_MARGIN_S = 0.5
+
+
+def _data_estimate(table: pd.DataFrame, out: EstimatorOutput, dis: EventStats | None
+                   ) -> dict[str, Any]:
+    """The data-based natural frequency (H1 with a measured load, output-only otherwise).
+
+    A record whose shaft opens (backlash, an overrunning clutch) is not a linear system:
+    the estimate then uses only the engaged stretches of at least :data:`MIN_ENGAGED_S`
+    (less a margin at both ends), or says why it cannot.
+    """
+    from ident.spectral import h1_modal, output_only
+
+    work = table
+    note = ""
+    if dis is not None and dis.share > 0.01 and "engaged_time" in out.extra:
+        eng = np.asarray(out.extra["engaged"], bool)
+        te = np.asarray(out.extra["engaged_time"], float)
+        m = np.concatenate(([False], eng, [False])).astype(np.int8)
+        d = np.diff(m)
+        runs = [(te[a] + ENGAGED_MARGIN_S, te[b - 1] - ENGAGED_MARGIN_S)
+                for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True)]
+        runs = [(a, b) for a, b in runs if b - a >= MIN_ENGAGED_S]
+        longest = max((b - a for a, b in runs), default=0.0)
+        if not runs:
+            return {"error": (
+                f"the shaft is disengaged {100 * dis.share:.0f} % of the time "
+                f"({dis.events} events) and never stays engaged for {MIN_ENGAGED_S:g} s, so "
+                "the record is not a linear system; the model natural frequency above comes "
+                "from the fitted stiffness and inertias")}
+        t = table["time"].to_numpy(dtype=float)
+        keep = np.zeros(t.size, dtype=bool)
+        for a, b in runs:
+            keep |= (t >= a) & (t <= b)
+        work = table.copy()
+        cols = [c for c in work.columns if c != "time"]
+        work.loc[~keep, cols] = np.nan
+        note = (f"engaged stretches only ({len(runs)} of ≥ {MIN_ENGAGED_S:g} s, the longest "
+                f"{longest:.3g} s): the shaft is disengaged {100 * dis.share:.0f} % of the time")
+    try:
+        est = h1_modal(work) if "load_torque" in work.columns else output_only(work)
+        d = est.to_dict()
+        if note:
+            d["note"] = note
+        return d
+    except IdentificationError as exc:
+        return {"error": f"{exc}" + (f" ({note})" if note else "")}
 
 
 #: a varied parameter whose standard error exceeds this share of its value is unreliable

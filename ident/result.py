@@ -201,10 +201,18 @@ class FitResult:
 
     def report(self) -> str:
         """A readable summary in the manner of lmfit's ``fit_report``."""
-        lines = [f"[[Model]] {self.model} ({self.estimator} fit)"
-                 + ("" if self.success else "   ** NOT CONVERGED / UNIDENTIFIABLE **")]
-        if self.message:
+        flag = ("" if self.success and self.reliable else
+                "   ** UNRELIABLE **" if self.success else
+                "   ** NOT CONVERGED / UNIDENTIFIABLE **")
+        lines = [f"[[Model]] {self.model} ({self.estimator} fit){flag}"]
+        if self.message and not self.success:
             lines.append(f"    {self.message}")
+        if self.warnings:
+            lines.append("[[Warnings]]")
+            lines += [f"    {w}" for w in self.warnings]
+        if self.notes:
+            lines.append("[[Record]]")
+            lines += [f"    {n}" for n in self.notes]
         lines.append("[[Fit statistics]]")
         lines.append(f"    data points = {self.n_data}")
         for ch, fp in self.fit_percent.items():
@@ -233,9 +241,15 @@ class FitResult:
                              f"{st.events} event(s)")
         lines.append("[[Natural frequencies]]")
         if self.natural_frequencies:
-            for f, z in zip(self.natural_frequencies, self.damping_ratios, strict=True):
-                lines.append(f"    model (linear, in contact): {f:.4g} Hz, damping ratio "
-                             f"{z:.3g}  [inertias: {self.inertia_source}]")
+            for i, (f, z) in enumerate(zip(self.natural_frequencies, self.damping_ratios,
+                                           strict=True)):
+                fci = (self.natural_frequency_ci95[i]
+                       if i < len(self.natural_frequency_ci95) else None)
+                zci = self.damping_ratio_ci95[i] if i < len(self.damping_ratio_ci95) else None
+                ftxt = f" 95%: [{fci[0]:.5g}, {fci[1]:.5g}]" if fci else ""
+                ztxt = f" 95%: [{zci[0]:.3g}, {zci[1]:.3g}]" if zci else ""
+                lines.append(f"    model (linear, in contact): {f:.5g} Hz{ftxt}, damping "
+                             f"ratio {z:.3g}{ztxt}  [inertias: {self.inertia_source}]")
         else:
             lines.append(f"    model: not available ({self.inertia_source})")
         if self.effective_resonance is not None:
@@ -249,11 +263,13 @@ class FitResult:
             elif "error" in d:
                 lines.append(f"    data: not available ({d['error']})")
         if self.candidates:
-            lines.append("[[Model selection]] (by BIC; lower is better)")
+            lines.append("[[Model selection]] (BIC on the effective sample size; lower is "
+                         "better)")
             for c in sorted(self.candidates,
-                            key=lambda c: (not c["success"], c.get("bic") or np.inf)):
-                bic = f"{c['bic']:.2f}" if c.get("bic") is not None else "—"
-                mark = "  <- selected" if c["model"] == self.model else ""
-                lines.append(f"    {c['model']:<17s} BIC {bic:>12s}  "
-                             f"{'ok' if c['success'] else c.get('message', 'failed')}{mark}")
+                            key=lambda c: (not c["success"],
+                                           c.get("bic_eff", c.get("bic")) or np.inf)):
+                b = c.get("bic_eff", c.get("bic"))
+                bic = f"{b:.2f}" if b is not None else "—"
+                why = c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))
+                lines.append(f"    {c['model']:<17s} BIC {bic:>12s}  {why}")
         return "\n".join(lines)

@@ -289,10 +289,14 @@ def read_signal_table(path: str | os.PathLike[str],
                       uniform: bool = True) -> pd.DataFrame:
     """A signal table from a recording (with a channel map) or a saved table.
 
-    Without ``signals``, ``path`` must be a CSV/Parquet signal table with ``time`` and the
-    ``required`` channels already (as ``ptoid ingest`` writes; ``uniform=False`` accepts any
-    increasing time column); with it, the recording is ingested.
+    Without ``signals``, a recording is ingested through its sidecar map
+    ``RECORDING.signals.toml`` (:mod:`pipelines.sidecar`) when there is one; otherwise
+    ``path`` must be a CSV/Parquet signal table with ``time`` and the ``required`` channels
+    already (as ``ptoid ingest`` writes; ``uniform=False`` accepts any increasing time
+    column); with it, the recording is ingested.
     """
+    from pipelines.sidecar import sidecar_map
+
     p = Path(path)
     if signals is not None:
         return ingest(p, signals).table
@@ -300,9 +304,12 @@ def read_signal_table(path: str | os.PathLike[str],
         raise RecordingError(f"{p}: no such file")
     kind = recording_kind(p)
     if kind != "table":
+        side = sidecar_map(p)
+        if side is not None:
+            return ingest(p, side).table
         raise ConfigError(f"{p}: reading a {kind.upper()} recording needs a channel map: "
-                          "give --signals signals.toml (see `ptoid init-signals`)",
-                          field="--signals")
+                          f"give --signals signals.toml or put {p.name}.signals.toml beside "
+                          "it (see `ptoid init-signals`)", field="--signals")
     name = p.name.lower()
     try:
         df = pd.read_parquet(p) if name.endswith((".parquet", ".pq")) else pd.read_csv(p)

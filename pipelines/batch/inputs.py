@@ -15,6 +15,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from pipelines.batch.files import BatchError
+from pipelines.sidecar import sidecar_map
+
+__all__ = ["discover", "folder_names", "sidecar_map"]
 
 RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mcap", ".csv", ".parquet",
                       ".pq")
@@ -102,11 +105,3 @@ def folder_names(paths: list[Path]) -> dict[Path, str]:
     return names
 
 
-def sidecar_map(recording: Path) -> Path | None:
-    """The recording's own channel map ``RECORDING.signals.toml`` (or ``STEM.signals.toml``),
-    if there is one."""
-    for cand in (recording.with_name(recording.name + ".signals.toml"),
-                 recording.with_name(recording.stem + ".signals.toml")):
-        if cand.is_file():
-            return cand
-    return None

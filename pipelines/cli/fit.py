@@ -14,6 +14,7 @@ from typing import Any
 
 import lmfit
 
+from ident.drift import DEFAULT_TAU
 from ident.params import MODELS, PARAMETERS
 from pipelines.config import load_config
 from pipelines.ingest import read_signal_table
@@ -24,10 +25,13 @@ def register(subparsers: Any) -> None:
     """Add the ``fit`` sub-command."""
     p = subparsers.add_parser(
         "fit", help="identify stiffness, damping, backlash, overrun and slip from a recording",
-        description="Fit the non-linear driveline model to a recording (characteristic fit, "
-        "refined by the dynamic fit when the load torque is measured).")
+        description="Fit the non-linear driveline model to a recording: every candidate "
+        "element set by equation error (twist drift as a spline, gaps split), inertias and "
+        "channel skew from the equations of motion, natural frequency with its 95 %% "
+        "interval; exit 1 when the fit failed or is unreliable.")
     p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or signal table")
-    p.add_argument("--signals", metavar="MAP", help="channel map (needed for recordings)")
+    p.add_argument("--signals", metavar="MAP",
+                   help="channel map (default: RECORDING.signals.toml beside the recording)")
     p.add_argument("--driveline", metavar="CONFIG", help="TOML or preset with known inertias")
     p.add_argument("--model", default="auto", choices=["auto", *MODELS])
     p.add_argument("--estimator", default="auto", choices=["auto", "characteristic", "dynamic"])
@@ -39,6 +43,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", metavar="FILE", help="write the result as JSON ('-' for stdout)")
     p.add_argument("--no-operating-point", action="store_true",
                    help="skip the non-linear sweep at the operating point")
+    p.add_argument("--nan", choices=["split", "raise"], default="split",
+                   help="gaps (NaN runs): split the record into segments with their own "
+                   "twist offsets (default), or stop with an error naming the first one")
+    p.add_argument("--no-skew", action="store_true",
+                   help="do not estimate and correct the delay of the speed channels "
+                   "against the torque")
+    p.add_argument("--drift-knots", type=float, default=DEFAULT_TAU, metavar="SECONDS",
+                   help="knot spacing of the twist-drift spline, s (default %(default)g; 0: "
+                   "offset and linear drift only)")
     p.set_defaults(func=run)
 
 
@@ -76,9 +89,12 @@ def run(args: argparse.Namespace) -> int:
 
     table = read_signal_table(Path(args.recording), args.signals)
     driveline = load_config(args.driveline).driveline if args.driveline else None
+    if args.drift_knots < 0:
+        raise ConfigError(f"must be ≥ 0 s, found {args.drift_knots:g}", field="--drift-knots")
     res = fit(table, args.model, estimator=args.estimator, driveline=driveline,
               params=_overrides(args.fix, args.bound), method=args.method,
-              operating_point=not args.no_operating_point)
+              operating_point=not args.no_operating_point, nan_policy=args.nan,
+              skew=not args.no_skew, drift_tau=args.drift_knots or None)
     print(res.report())
     if args.json:
         text = json.dumps(res.to_dict(), indent=1)
@@ -86,4 +102,5 @@ def run(args: argparse.Namespace) -> int:
             print(text)
         else:
             Path(args.json).write_text(text)
-    return 0 if res.success else 1
+    # exit 1 for a fit that failed or is unreliable (a bound hit, an interval over 100 %)
+    return 0 if res.success and res.reliable else 1
