@@ -196,6 +196,34 @@ def _held_ratio(x: np.ndarray, level: float, r: float, lo: float, hi: float) -> 
     return r
 
 
+def element_acts(model: str, act: dict) -> bool:
+    """The element shows in the truth (margins above the checks of ``test_corpus.py``)."""
+    if model == "backlash":
+        return act["free_share"] >= 0.02 and act["negative_contact_share"] >= 0.01
+    if model in ("overrun", "freeplay-overrun"):
+        return act["disengaged_share"] >= 0.02 and act["disengagements"] >= 5
+    if model == "slip":
+        return act["slip_events"] >= 3
+    if model == "hardening":
+        return act["stiffness_rise"] >= 0.25
+    return True
+
+
+def stronger(model: str, e: dict) -> dict:
+    """The next calibration attempt when the linear estimate fell short: a 25 % stronger
+    load (threshold elements), a 6 % lower slip torque, a 30 % larger k1."""
+    e = dict(e)
+    if model == "slip":
+        e["slip_torque"] = max(0.94 * e["slip_torque"], 1.05 * e["T0"])
+        if "breakaway_torque" in e:
+            e["breakaway_torque"] = 1.1 * e["slip_torque"]
+    elif model == "hardening":
+        e["k1"] *= 1.3
+    else:
+        e["load_sd"] *= 1.25
+    return e
+
+
 def law_for(case: Case, p: dict, e: dict):
     rm = ref.reference_models()
     k, c = p["k"], p["c"]
@@ -408,7 +436,14 @@ def build_case(index: int, outdir: str) -> tuple[str, float]:
     fn_guess = math.sqrt(p["k"] * (1 / p["I1"] + 1 / p["I2"])) / (2 * math.pi)
     shape = load_shape(rng, fn_guess)
     e = calibrate(case, p, shape, rng)
-    truth, act = truth_motion(case, p, e, shape)
+    for attempt in range(1, 6):  # noqa: B007 (reported below)
+        truth, act = truth_motion(case, p, e, shape)
+        if element_acts(case.model, act):
+            break
+        e = stronger(case.model, e)
+    else:
+        raise RuntimeError(f"{case.name}: the element does not act in the record: {act}")
+    act["calibration_attempts"] = attempt
     setup = sn.draw_setup(rng, case.duration, case.gaps)
     start = START_UNIX + START_STEP * index + 0.25
     streams, info = sn.make_streams(truth, rng, setup, t_start=RUN_IN, duration=case.duration,
