@@ -474,7 +474,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                        global_stage: bool = True, name: str = "signal table",
                        pitch: float | None = None,
                        drift_tau: float | None = DEFAULT_TAU,
-                       cache: dict[str, Any] | None = None) -> EstimatorOutput:
+                       cache: dict[Any, Any] | None = None) -> EstimatorOutput:
     """Fit a candidate model's torque law to the measured torque, twist and twist rate.
 
     Parameters
@@ -570,7 +570,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
 
 def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
-             drift_tau: float | None = None, cache: dict[str, Any] | None = None
+             drift_tau: float | None = None, cache: dict[Any, Any] | None = None
              ) -> EstimatorOutput:
     """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
     span = float(np.ptp(rec.torque))
@@ -842,7 +842,7 @@ def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]
 
 def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau: float,
                   gn: dict[str, Any], extra: dict[str, Any],
-                  cache: dict[str, Any] | None = None
+                  cache: dict[Any, Any] | None = None
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Alternate the twist-offset spline (:mod:`ident.drift`) and Gauss-Newton steps of the
     law parameters; the covariance at the end has the spline's column space projected out
@@ -871,7 +871,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
 
     best = cost(p.valuesdict())
     y0, ys, yd = full.y0, full.ys, full.yd
-    for rounds in range(1, DRIFT_ROUNDS + 1):
+    for rounds in range(1, DRIFT_ROUNDS + 1):  # noqa: B007  (reported after the loop)
         v = p.valuesdict()
         r = full.residual(v)[:n]
         gy, gd = _gains(full, v)
@@ -990,7 +990,7 @@ def _breakaway(p: lmfit.Parameters, full: _Problem, slip: SlipSegmentation, sigm
     """Breakaway torque from the stuck torque at the slip onsets: a value (with its standard
     error) when it lies significantly above the plateau, else tied to ``slip_torque``."""
     q = p["breakaway_torque"]
-    onsets = slip.onsets
+    onsets: Any = slip.onsets
     if full.idx is not None:  # the final stage runs on a subsample: its sample indices
         onsets = np.unique(np.clip(np.searchsorted(full.idx, onsets), 0, full.idx.size - 1))
     peaks = breakaway_peaks(full.stuck_torque(p), onsets)

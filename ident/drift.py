@@ -58,8 +58,8 @@ class DriftSpline:
     def __init__(self, time: np.ndarray, segment: np.ndarray, tau: float = DEFAULT_TAU):
         self.tau = float(tau)
         n = time.size
-        blocks, dblocks = [], []
-        rows_all, cols_all, vals_all, dvals_all = [], [], [], []
+        dblocks = []
+        rows_all, cols_all, vals_all = [], [], []
         m = 0
         # second differences within each segment's coefficients
         pen_rows: list[np.ndarray] = []
@@ -102,7 +102,6 @@ class DriftSpline:
             self.penalty = (d2.T @ d2).tocsr()
         else:
             self.penalty = sp.csr_matrix((m, m))
-        del blocks
 
     def design(self, gain_y: np.ndarray, gain_rate: np.ndarray) -> sp.csr_matrix:
         """The linearised model's spline columns ``diag(gain_y)·B + diag(gain_rate)·B'``.

@@ -142,7 +142,7 @@ def _states(out: EstimatorOutput) -> tuple[EventStats | None, EventStats | None]
 def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline | None,
          params: lmfit.Parameters | None, method: str,
          start: Mapping[str, float] | None, drift_tau: float | None = DEFAULT_TAU,
-         cache: dict[str, Any] | None = None) -> EstimatorOutput:
+         cache: dict[Any, Any] | None = None) -> EstimatorOutput:
     if estimator == "characteristic":
         from ident.characteristic import fit_characteristic
 
@@ -275,7 +275,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}
     cands: list[dict[str, Any]] = []
-    cache: dict[str, Any] = {}
+    cache: dict[Any, Any] = {}
 
     def one(m: str) -> EstimatorOutput | IdentificationError:
         try:
@@ -478,7 +478,6 @@ def _add_inertias(table: pd.DataFrame, out: EstimatorOutput, model: str,
 def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
             driveline: Driveline | None, cands: list[dict[str, Any]], operating_point: bool,
             timing: dict[str, float]) -> FitResult:
-    from ident.spectral import h1_modal, output_only
     from sim.modal import modal_analysis
 
     pe = parameter_estimates(out)
@@ -570,10 +569,10 @@ def _data_estimate(table: pd.DataFrame, out: EstimatorOutput, dis: EventStats | 
                 f"{longest:.3g} s): the shaft is disengaged {100 * dis.share:.0f} % of the time")
     try:
         est = h1_modal(work) if "load_torque" in work.columns else output_only(work)
-        d = est.to_dict()
+        res: dict[str, Any] = est.to_dict()
         if note:
-            d["note"] = note
-        return d
+            res["note"] = note
+        return res
     except IdentificationError as exc:
         return {"error": f"{exc}" + (f" ({note})" if note else "")}
 

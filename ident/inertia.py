@@ -282,8 +282,9 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
         y_w = win.detrend(om)
         th_w = win.detrend(theta) if governed else None
 
-        def fit_at(d: float, cov_needed: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray, float, float]:
+        def fit_at(d: float, cov_needed: bool = False, win: _Windows = win,
+                   integ: np.ndarray = integ, th_w: np.ndarray | None = th_w,
+                   y_w: np.ndarray = y_w) -> tuple[np.ndarray, np.ndarray, float, float]:
             xs = [win.detrend(integ, t, -d)]
             if th_w is not None:
                 xs.append(th_w)

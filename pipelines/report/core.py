@@ -177,9 +177,10 @@ class ReportResult:
     def key_numbers(self) -> str:
         """A few readable lines: model, parameters, natural frequencies, cycles, DEL."""
         f = self.fit
+        state = ("" if f is None else "NOT converged" if not f.success
+                 else "converged" if f.reliable else "converged, UNRELIABLE")
         lines = [f"{Path(self.recording).name}: "
-                 + (f"model {f.model} ({f.estimator}), "
-                    f"{'converged' if f.success else 'NOT converged'}" if f
+                 + (f"model {f.model} ({f.estimator}), {state}" if f
                     else f"no fit ({self.fit_error})")]
         if f is not None:
             ps = []
@@ -309,6 +310,9 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
         notes.append(f"fit: {fit_error}")
     if fit is not None and not fit.success:
         notes.append(f"fit did not converge or is unidentifiable: {fit.message}")
+    if fit is not None:
+        notes += [f"fit unreliable: {w}" for w in fit.warnings if fit.success]
+        notes += [f"fit: {n}" for n in fit.notes]
     fz = A.fatigue_summary(table, m=tuple(m), sn=None if sn is None else os.fspath(sn))
     notes += fz.warnings
 
@@ -416,7 +420,10 @@ def _events(fit: FitResult | None, trace: A.ModelTrace) -> dict[str, dict[str, A
 
 
 def _fn_interval(fit: FitResult | None, fn: float | None) -> tuple[float, float] | None:
-    """95 % interval of the model natural frequency from that of k (f ∝ √k)."""
+    """95 % interval of the model natural frequency: the fit's own (k, c and the inertias
+    sampled), else from that of k alone (f ∝ √k)."""
+    if fit is not None and fit.natural_frequency_ci95 and fit.natural_frequency_ci95[0]:
+        return fit.natural_frequency_ci95[0]
     if fit is None or fn is None or "k" not in fit.parameters:
         return None
     p = fit.parameters["k"]
@@ -459,13 +466,15 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
 
     # summary
     if f is not None:
-        status = ('<span class="ok">converged</span>' if f.success
+        status = ('<span class="ok">converged</span>' if f.success and f.reliable
+                  else '<span class="bad">converged but UNRELIABLE: '
+                  + H.esc("; ".join(f.warnings)) + '</span>' if f.success
                   else '<span class="bad">not converged / unidentifiable</span>')
         fp = ", ".join(f"{ch} {v:.2f} %" for ch, v in f.fit_percent.items())
         summ = (f"<p>Model <b>{H.esc(f.model)}</b> ({H.esc(f.estimator)} fit, requested "
                 f"{H.esc(res.model_requested)}): {status}. Fit: <b>{H.esc(fp)}</b>. "
                 f"BIC {f.bic:.1f}, {f.n_data:,} data points.</p>")
-        if f.message:
+        if f.message and not f.success:
             summ += f"<p class=\"meta\">{H.esc(f.message)}</p>"
     else:
         summ = f'<p class="bad">No fit: {H.esc(res.fit_error)}</p>'
@@ -546,12 +555,13 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
                      H.table(["quantity", "value"], frows) + fig("fatigue")))
 
     if f is not None and f.candidates:
-        crow = [[c["model"] + (" (selected)" if c["model"] == f.model else ""), c.get("bic"),
-                 "ok" if c["success"] else c.get("message", "failed")] for c in
-                sorted(f.candidates, key=lambda c: (not c["success"],
-                                                    c.get("bic") or float("inf")))]
-        sections.append(("Model selection (BIC, lower is better)",
-                         H.table(["model", "BIC", "status"], crow)))
+        crow = [[c["model"] + (" (selected)" if c["model"] == f.model else ""),
+                 c.get("bic_eff", c.get("bic")),
+                 c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))]
+                for c in sorted(f.candidates, key=lambda c: (
+                    not c["success"], c.get("bic_eff", c.get("bic")) or float("inf")))]
+        sections.append(("Model selection (BIC on the effective sample size, lower is "
+                         "better)", H.table(["model", "BIC", "why"], crow)))
 
     chrows = [[c.channel, c.source, c.unit, c.times.get("samples"),
                f"{100 * c.valid_share:.1f} %"] for c in ir.channels]
