@@ -13,7 +13,7 @@ import argparse
 import sys
 from typing import Any
 
-from ident.params import MODELS
+from pipelines.cli._choices import MODELS  # = ident.params.MODELS, light
 
 
 def register(subparsers: Any) -> None:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
-from pipelines.ingest import recording_kind
 from sim.errors import ConfigError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def register(subparsers: Any) -> None:
@@ -25,6 +25,10 @@ def register(subparsers: Any) -> None:
 
 def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
     """The listing of a recording as a table."""
+    import pandas as pd
+
+    from pipelines.ingest import recording_kind
+
     kind = recording_kind(path)
     if kind == "can":
         from pipelines.io.can.dbc import CanDecoder
@@ -50,6 +54,10 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
 
 def run(args: argparse.Namespace) -> int:
     """Print the listing."""
+    import pandas as pd
+
+    from pipelines.ingest import recording_kind
+
     path = Path(args.recording)
     if not path.exists():
         raise ConfigError("no such file", source=str(path))

@@ -14,11 +14,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pipelines.report import make_report
-from pipelines.synthetic.recording import make_recording
-from pipelines.synthetic.writers import write_recording
-from sim.config import config_from_dict
-
 #: the demo driveline: Table 1 (own values and ratios, 540 rev/min) with 0.02 rad of
 #: backlash in series with an overrun clutch; governed engine torque and a fluctuating load
 DEMO = {
@@ -50,6 +45,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the key numbers."""
+    from pipelines.report import make_report
+    from pipelines.synthetic.recording import make_recording
+    from pipelines.synthetic.writers import write_recording
+    from sim.config import config_from_dict
+
     t0 = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

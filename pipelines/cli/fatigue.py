@@ -37,13 +37,11 @@ import argparse
 import json
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-import pandas as pd
-
-from ident import fatigue as F
-from pipelines.fatigue_files import FatigueInputError, load_sn_curve, plot_fatigue
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
 
 RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mdf", ".mcap")
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
@@ -83,6 +81,10 @@ def register(subparsers: Any) -> None:
 
 
 def _fallback_reader(path: Path, signals: str | None = None) -> pd.DataFrame:
+    import pandas as pd
+
+    from pipelines.fatigue_files import FatigueInputError
+
     suffix = path.suffix.lower()
     if suffix in RECORDING_SUFFIXES:
         raise FatigueInputError(
@@ -118,6 +120,11 @@ def read_table(path: Path, signals: str | None = None) -> pd.DataFrame:
 
 
 def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    import numpy as np
+    import pandas as pd
+
+    from pipelines.fatigue_files import FatigueInputError
+
     if name not in df.columns:
         raise FatigueInputError(
             f"{path.name}: no column {name!r}; columns are {list(df.columns)}; "
@@ -139,6 +146,11 @@ def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.nd
 
 def handler(args: argparse.Namespace) -> int:
     """Run ``ptoid fatigue``; returns the exit code."""
+    import numpy as np
+
+    from ident import fatigue as F
+    from pipelines.fatigue_files import FatigueInputError, load_sn_curve, plot_fatigue
+
     path = Path(args.input)
     try:
         ms = [float(v) for v in str(args.m).split(",") if v.strip()]

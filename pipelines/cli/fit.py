@@ -10,19 +10,18 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import lmfit
-
-from ident.drift import DEFAULT_TAU
-from ident.params import MODELS, PARAMETERS
-from pipelines.config import load_config
-from pipelines.ingest import read_signal_table
 from sim.errors import ConfigError
+
+if TYPE_CHECKING:
+    import lmfit
 
 
 def register(subparsers: Any) -> None:
     """Add the ``fit`` sub-command."""
+    from pipelines.cli._choices import DEFAULT_TAU, MODELS  # = ident.drift's, ident.params'
+
     p = subparsers.add_parser(
         "fit", help="identify stiffness, damping, backlash, overrun and slip from a recording",
         description="Fit the non-linear driveline model to a recording: every candidate "
@@ -52,10 +51,19 @@ def register(subparsers: Any) -> None:
     p.add_argument("--drift-knots", type=float, default=DEFAULT_TAU, metavar="SECONDS",
                    help="knot spacing of the twist-drift spline, s (default %(default)g; 0: "
                    "offset and linear drift only)")
+    p.add_argument("--torque-calibration", type=float, default=0.25, metavar="PERCENT",
+                   help="relative standard uncertainty of the torque transducers' gain, %% "
+                   "(default %(default)g); added to the intervals of k, c, the slip torque "
+                   "and the inertias (not of the natural frequency, which does not depend on "
+                   "it)")
     p.set_defaults(func=run)
 
 
 def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
+    import lmfit
+
+    from ident.params import PARAMETERS
+
     if not fix and not bound:
         return None
     pars = lmfit.Parameters()
@@ -83,9 +91,17 @@ def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
     return pars
 
 
+def _percent(v: float) -> float:
+    if not 0 <= v < 100:
+        raise ConfigError(f"must lie in [0, 100) %, found {v:g}", field="--torque-calibration")
+    return v / 100.0
+
+
 def run(args: argparse.Namespace) -> int:
     """Fit and report."""
     from ident.fit import fit
+    from pipelines.config import load_config
+    from pipelines.ingest import read_signal_table
 
     table = read_signal_table(Path(args.recording), args.signals)
     driveline = load_config(args.driveline).driveline if args.driveline else None
@@ -94,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     res = fit(table, args.model, estimator=args.estimator, driveline=driveline,
               params=_overrides(args.fix, args.bound), method=args.method,
               operating_point=not args.no_operating_point, nan_policy=args.nan,
-              skew=not args.no_skew, drift_tau=args.drift_knots or None)
+              skew=not args.no_skew, drift_tau=args.drift_knots or None,
+              torque_calibration=_percent(args.torque_calibration))
     print(res.report())
     if args.json:
         text = json.dumps(res.to_dict(), indent=1)

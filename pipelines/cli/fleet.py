@@ -18,19 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from sim.driveline import Driveline
 from sim.errors import ConfigError
-from sim.fleet import (
-    CampbellResult,
-    Order,
-    blade_order,
-    campbell,
-    firing_order,
-    fleet_band,
-    hooke_order,
-)
+
+if TYPE_CHECKING:
+    from sim.driveline import Driveline
+    from sim.fleet import CampbellResult, Order
 
 RPM = 60.0 / (2.0 * math.pi)  # rad/s -> rev/min
 DEFAULT_PRESET = "mower-fleet"
@@ -97,6 +91,8 @@ def parse_range(text: str | None, option: str) -> tuple[float, float] | None:
 
 def parse_orders(text: str, driveline: Driveline, engine: str) -> list[Order]:
     """Parse ``--orders`` (see the module docstring)."""
+    from sim.fleet import Order, blade_order, firing_order, hooke_order
+
     names = [i.name for i in driveline.inertias]
     machine_ratio = driveline.inertias[-1].ratio
     engine_ratio = driveline.inertias[names.index(engine)].ratio
@@ -172,6 +168,7 @@ def format_table(name: str, res: CampbellResult) -> str:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid fleet``."""
     from pipelines.config import load_config
+    from sim.fleet import campbell, fleet_band
 
     if args.preset and args.config:
         raise ConfigError(f"give either --preset or CONFIG, not both (found --preset "

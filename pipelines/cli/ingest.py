@@ -7,8 +7,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pipelines.ingest import ingest
-from pipelines.signals import load_signal_map
 from sim.errors import ConfigError
 
 
@@ -51,6 +49,9 @@ def write_table(df: Any, out: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Ingest and write."""
+    from pipelines.ingest import ingest
+    from pipelines.signals import load_signal_map
+
     smap = load_signal_map(args.signals)
     if args.dbc:
         smap = smap.with_dbc(args.dbc)

@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from pipelines.signals import template
 from sim.errors import ConfigError
 
 
@@ -22,6 +21,8 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the template."""
+    from pipelines.signals import template
+
     out = Path(args.out)
     if out.exists() and not args.force:
         raise ConfigError("exists already (use --force to overwrite)", source=str(out))

@@ -5,6 +5,11 @@ Each sub-command lives in its own module of :mod:`pipelines.cli` and exposes
 ``handler(args) -> int``. The handlers are thin: they parse, call the library and print or
 write. User errors (:class:`sim.errors.PtoidError`, ``FileNotFoundError``) are printed as one
 line without a traceback and give exit code 2.
+
+Building the parser imports only the sub-command modules, which import the library (numpy,
+scipy, lmfit, pandas, numba, the readers) inside their handlers: ``ptoid --help`` and
+``ptoid --version`` answer at once, and a command pays only for what it uses
+(``tests/cli/test_startup.py``).
 """
 
 from __future__ import annotations
@@ -14,8 +19,12 @@ import importlib
 import sys
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 from sim.errors import PtoidError
+
+#: the version when the package metadata is not available (a source tree not installed)
+FALLBACK_VERSION = "0.1.0"
 
 #: Sub-command modules, in the order ``ptoid --help`` lists them.
 COMMANDS: tuple[str, ...] = (
@@ -38,12 +47,39 @@ COMMANDS: tuple[str, ...] = (
 )
 
 
+def version() -> str:
+    """The installed version of ptoid (package metadata), else :data:`FALLBACK_VERSION`."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as _version
+
+    try:
+        return _version("ptoid")
+    except PackageNotFoundError:
+        return FALLBACK_VERSION
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: like argparse's, but the metadata is read only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: Any = argparse.SUPPRESS,
+                 help: str = "print the version and exit") -> None:  # noqa: A002
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        print(f"{parser.prog} {version()}")  # on stdout, as argparse's own action
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``ptoid`` argument parser with every available sub-command."""
     parser = argparse.ArgumentParser(
         prog="ptoid",
         description="Torsional dynamics of tractor and machine p.t.o. drivelines.",
     )
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:

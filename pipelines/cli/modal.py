@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sim.errors import ConfigError
-from sim.modal import ModalResult, modal_analysis
+
+if TYPE_CHECKING:
+    from sim.modal import ModalResult
 
 
 def register(subparsers: Any) -> None:
@@ -68,6 +70,7 @@ def format_table(name: str, r: ModalResult) -> str:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid modal``."""
     from pipelines.config import load_config
+    from sim.modal import modal_analysis
 
     spec = config_spec(args)
     cfg = load_config(spec)

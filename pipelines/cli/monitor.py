@@ -17,24 +17,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ident import fatigue as F
-from pipelines.monitor import (
-    DeadBusError,
-    Monitor,
-    MonitorOutput,
-    MonitorResult,
-    MonitorSettings,
-    attach_output,
-    monitor_bus,
-    monitor_recording,
-    open_bus,
-    status_stream,
-)
 from sim.errors import PtoidError
+
+if TYPE_CHECKING:
+    from ident import fatigue as F
+    from pipelines.monitor import MonitorResult
 
 
 def register(subparsers: Any) -> None:
@@ -64,6 +54,10 @@ def register(subparsers: Any) -> None:
 
 
 def _curve(path: str) -> F.SNCurve:
+    import tomllib
+
+    from ident import fatigue as F
+
     p = Path(path)
     try:
         doc = tomllib.loads(p.read_text())
@@ -92,6 +86,18 @@ def _summary(res: MonitorResult, where: str, path: Path | None) -> str:
 
 def handler(args: argparse.Namespace) -> int:
     """Run ``ptoid monitor``; returns the exit code."""
+    from pipelines.monitor import (
+        DeadBusError,
+        Monitor,
+        MonitorOutput,
+        MonitorSettings,
+        attach_output,
+        monitor_bus,
+        monitor_recording,
+        open_bus,
+        status_stream,
+    )
+
     if args.recording is None and (args.interface is None or args.channel is None):
         raise PtoidError("give --interface and --channel of the bus, or --from RECORDING")
     settings = MonitorSettings(window=args.window, every=args.every,

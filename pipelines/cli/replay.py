@@ -16,8 +16,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pipelines.monitor import open_bus
-from pipelines.replay import replay
 from sim.errors import PtoidError
 
 
@@ -53,6 +51,9 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     """Run ``ptoid replay``; returns the exit code."""
+    from pipelines.monitor import open_bus
+    from pipelines.replay import replay
+
     path = Path(args.recording)
     if not path.is_file():
         raise PtoidError(f"{path}: no such file")

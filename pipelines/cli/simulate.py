@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any
 
 from sim.errors import ConfigError
-from sim.simulate import simulate
 
 #: output suffix -> format
 FORMATS = {".parquet": "parquet", ".pq": "parquet", ".csv": "csv", ".blf": "blf",
@@ -86,6 +85,7 @@ def _format(out: Path, force_csv: bool) -> str:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid simulate``."""
     from pipelines.config import load_config
+    from sim.simulate import simulate
 
     out = Path(args.out)
     fmt = _format(out, args.csv)

@@ -14,12 +14,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from pipelines.cli.modal import config_spec
-from pipelines.config import load_config
 from sim.errors import ConfigError
-from sim.frequency import linear_response, stepped_sine
 
 
 def register(subparsers: Any) -> None:
@@ -51,6 +47,11 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and write or print its results."""
+    import numpy as np
+
+    from pipelines.config import load_config
+    from sim.frequency import linear_response, stepped_sine
+
     cfg = load_config(config_spec(args))
     if not (0 < args.fmin < args.fmax) or not math.isfinite(args.fmax):
         raise ConfigError(f"need 0 < fmin < fmax, found {args.fmin} and {args.fmax}",
