@@ -173,6 +173,12 @@ def nan_spans(table: pd.DataFrame) -> list[tuple[float, float, list[str]]]:
     return out
 
 
+#: default relative standard uncertainty of the torque calibration (Type B)
+TORQUE_CALIBRATION = 0.0025
+#: parameters proportional to the torque gain
+TORQUE_SCALED = ("k", "c", "k1", "slip_torque", "breakaway_torque", "I1", "I2")
+
+
 #: a skew is applied when it exceeds this many standard errors and this many seconds
 SKEW_SIGNIFICANCE = 3.0
 SKEW_MIN_S = 5e-5
@@ -190,7 +196,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
         method: str = "least_squares", operating_point: bool = True,
         nan_policy: NanPolicy = "split", skew: bool = True,
-        drift_tau: float | None = DEFAULT_TAU, threads: int = 2) -> FitResult:
+        drift_tau: float | None = DEFAULT_TAU, threads: int = 2,
+        torque_calibration: float = TORQUE_CALIBRATION) -> FitResult:
     """Identify the driveline's parameters from a signal table.
 
     Parameters
@@ -226,6 +233,13 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         and linear drift only.
     threads : int
         Candidates fitted at once (threads; the compiled laws release the GIL).
+    torque_calibration : float
+        Relative standard uncertainty of the torque transducers' common gain (Type B,
+        default :data:`TORQUE_CALIBRATION` = 0.25 %, i.e. ±0.5 % at 95 %: a shunt-calibrated
+        strain-gauge telemetry). No record can reveal a gain error, and it scales every
+        torque-derived parameter (k, c, k1, slip and breakaway torque, I1, I2); it is added
+        in quadrature to their standard errors and intervals. The natural frequency and the
+        damping ratio do not depend on it (k and the inertias scale together).
     """
     t0 = time.perf_counter()
     validate_signal_table(table, required=("torque",), source="fit")
@@ -356,9 +370,27 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         res.data_estimate.setdefault("inertia_regression",
                                      {"I1": inert[0].to_dict(), "I2": inert[1].to_dict()})
     res.reliable, res.warnings = reliability(res, out)
+    if torque_calibration > 0:
+        _add_calibration(res, torque_calibration)
+        notes.append(f"intervals of the torque-derived parameters include a torque "
+                     f"calibration uncertainty of {100 * torque_calibration:g} % (standard)")
     res.notes = notes
     res.timing_s["total_s"] = time.perf_counter() - t0
     return res
+
+
+def _add_calibration(res: FitResult, u: float) -> None:
+    """Add the torque calibration's relative uncertainty ``u`` in quadrature to the standard
+    errors (and intervals) of the torque-scaled parameters."""
+    from ident.result import Z95
+
+    for name in TORQUE_SCALED:
+        pe = res.parameters.get(name)
+        if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
+            continue
+        se = float(np.hypot(pe.stderr, u * abs(pe.value)))
+        pe.stderr = se
+        pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
 
 
 def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:
