@@ -507,13 +507,14 @@ def generate(outdir: str | os.PathLike[str], workers: int = 2,
     idx.sort(key=_cost, reverse=True)
     t0 = time.perf_counter()
     times: dict[str, float] = {}
-    if workers > 1 and len(idx) > 1:
-        # one BLAS thread per worker (the workers share the cores); spawned children read
-        # the variables when they import numpy
+    if workers >= 1:
+        # always in spawned workers with one BLAS thread each (the workers share the cores;
+        # the children read the variables when they import numpy): the BLAS kernels then
+        # do not depend on the parent process, and the output is the same bit for bit
         saved = {v: os.environ.get(v) for v in THREAD_VARS}
         os.environ.update({v: "1" for v in THREAD_VARS})
         try:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as ex:
+            with ProcessPoolExecutor(max(1, workers), mp_context=get_context("spawn")) as ex:
                 for name, s in ex.map(build_case, idx, [str(out)] * len(idx)):
                     times[name] = s
         finally:
@@ -522,7 +523,7 @@ def generate(outdir: str | os.PathLike[str], workers: int = 2,
                     os.environ.pop(v, None)
                 else:
                     os.environ[v] = old
-    else:
+    else:  # workers = 0: in this process (debugging)
         for i in idx:
             name, s = build_case(i, str(out))
             times[name] = s
