@@ -85,7 +85,7 @@ CASES: tuple[Case, ...] = (
     _c("backlash-02", "backlash", "2dof", "asc", 20, 200, "isobus", 100, 1000, bus2=True),
     _c("backlash-03", "backlash", "2dof", "log", 45, 100, "tooth500", 0, 1000),
     _c("backlash-04", "backlash", "2dof", "blf", 60, 100, "isobus", 50, 500),
-    _c("backlash-05", "backlash", "2dof", "asc", 90, 100, "tooth", 0, 1000, gaps=2),
+    _c("backlash-05", "backlash", "2dof", "asc", 75, 100, "tooth", 0, 1000, gaps=2),
     # overrun clutch: sprag (p = 0) and the paper's memory (p = ∞)
     _c("overrun-01", "overrun", "sprag", "log", 30, 100, "tooth", 0, 1000),
     _c("overrun-02", "overrun", "sprag", "blf", 40, 200, "isobus", 100, 1000),
@@ -99,7 +99,7 @@ CASES: tuple[Case, ...] = (
        1000),
     _c("freeplay-overrun-03", "freeplay-overrun", "sprag", "log", 20, 100, "tooth500", 0,
        1000),
-    _c("freeplay-overrun-04", "freeplay-overrun", "sprag", "asc", 60, 100, "tooth", 0, 500),
+    _c("freeplay-overrun-04", "freeplay-overrun", "sprag", "asc", 45, 100, "tooth", 0, 500),
     # physical slip clutch
     _c("slip-01", "slip", "2dof", "blf", 30, 100, "tooth", 0, 1000),
     _c("slip-02", "slip", "2dof", "log", 45, 100, "isobus", 100, 1000),
@@ -110,7 +110,7 @@ CASES: tuple[Case, ...] = (
     _c("hardening-02", "hardening", "2dof", "blf", 20, 200, "isobus", 100, 1000),
     _c("hardening-03", "hardening", "2dof", "asc", 45, 100, "tooth500", 0, 1000),
     _c("hardening-04", "hardening", "2dof", "mcap", 30, 100, "tooth", 0, 1000),
-    _c("hardening-05", "hardening", "2dof", "blf", 120, 100, "isobus", 100, 500, gaps=2),
+    _c("hardening-05", "hardening", "2dof", "blf", 90, 100, "isobus", 100, 500, gaps=2),
 )
 
 #: parameters of each element set that the truth varies (besides I1, I2)

@@ -182,7 +182,7 @@ def _pct(x: float) -> str:
 def table(ev: dict, tol: dict, model_share: float = 0.95) -> str:
     """The score table as text."""
     lines = []
-    head = (f"{'case':22s} {'fmt':4s} {'len':>4s} {'true → fitted':31s} {'k%':>6s} {'c%':>6s} "
+    head = (f"{'case':22s} {'fmt':4s} {'len':>4s} {'true → fitted':38s} {'k%':>6s} {'c%':>6s} "
             f"{'elem%':>11s} {'I1%':>6s} {'I2%':>6s} {'fn%':>6s}  {'covered (95% CI)':30s} "
             f"{'rel':3s} {'fit s':>6s}")
     lines += [head, "-" * len(head)]
@@ -199,7 +199,7 @@ def table(ev: dict, tol: dict, model_share: float = 0.95) -> str:
         fs = f"{r['fit_s']:6.1f}" if r["fit_s"] is not None else "     —"
         lines.append(
             f"{r['case']:22s} {r['format']:4s} {r['duration_s']:4.0f} "
-            f"{tm + ' → ' + fitted + mm:31s} {_pct(e['k']) + mark('k'):>6s} "
+            f"{tm + ' → ' + fitted + mm:38s} {_pct(e['k']) + mark('k'):>6s} "
             f"{_pct(e['c']) + mark('c'):>6s} {elem + (mark(el[0]) if el else ''):>11s} "
             f"{_pct(e['I1']) + mark('I1'):>6s} {_pct(e['I2']) + mark('I2'):>6s} "
             f"{_pct(e['fn']) + mark('fn'):>6s}  {cov:30s} {rel:3s} {fs}")

@@ -179,11 +179,10 @@ def tooth_instants(truth: TruthSignals, rng: np.random.Generator, t0: float, t1:
     for _ in range(8):
         ph, w = truth.machine_angle(t)
         res = om * t + ph - target
-        t = t - res / w
-        if np.max(np.abs(res)) < 1e-11:
+        if np.max(np.abs(res)) < 1e-10:  # rad (about 2e-12 s)
             break
-    ph, _ = truth.machine_angle(t)
-    assert np.max(np.abs(om * t + ph - target)) < 1e-9, "tooth instants did not converge"
+        t = t - res / w
+    assert np.max(np.abs(res)) < 1e-10, "tooth instants did not converge"
     return t[t <= t1]
 
 
