@@ -196,7 +196,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
         method: str = "least_squares", operating_point: bool = True,
         nan_policy: NanPolicy = "split", skew: bool = True,
-        drift_tau: float | None = DEFAULT_TAU, threads: int = 2,
+        drift_tau: float | str | None = "auto", threads: int = 2,
         torque_calibration: float = TORQUE_CALIBRATION) -> FitResult:
     """Identify the driveline's parameters from a signal table.
 
@@ -228,9 +228,11 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     skew : bool
         Estimate each speed channel's delay against the torque from the equations of motion
         and shift it into line (:mod:`ident.inertia`); a skew looks like damping otherwise.
-    drift_tau : float or None
-        Knot spacing of the twist-offset spline, s (:mod:`ident.drift`); ``None``: offset
-        and linear drift only.
+    drift_tau : "auto", float or None
+        Knot spacing of the twist-offset spline, s (:mod:`ident.drift`); ``"auto"``
+        (default): the longest of 8, 4, 2, 1, 0.5 s for which the wander of the integrated
+        speed errors left above the spline's band stays below :data:`MAX_WANDER` of the
+        twist there (:func:`choose_drift_tau`); ``None``: offset and linear drift only.
     threads : int
         Candidates fitted at once (threads; the compiled laws release the GIL).
     torque_calibration : float
@@ -284,6 +286,15 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             notes.append("skew corrected: " + ", ".join(
                 f"{ch} {1e3 * d:+.2f} ms" for ch, d in shifts.items())
                 + " (positive: the speed arrived late against the torque)")
+    if drift_tau == "auto":
+        psd0 = (sum(e.extra.get("noise_psd0", np.nan) for e in inert)
+                if inert is not None else np.nan)
+        drift_tau, tau_info = choose_drift_tau(table, rate, float(psd0))
+        if tau_info:
+            notes.append(tau_info)
+    elif isinstance(drift_tau, str):
+        raise IdentificationError(f"drift_tau must be 'auto', a number of seconds or None, "
+                                  f"found {drift_tau!r}")
     t_inertia = time.perf_counter() - t_in
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"
@@ -391,6 +402,61 @@ def _add_calibration(res: FitResult, u: float) -> None:
         se = float(np.hypot(pe.stderr, u * abs(pe.value)))
         pe.stderr = se
         pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
+
+
+#: knot spacings tried by ``drift_tau="auto"``, s (longest first)
+TAU_CHOICES = (8.0, 4.0, 2.0, 1.0, 0.5)
+#: largest share of the twist variance above the spline band that the integrated speed
+#: errors may take (it biases k low by about that share: errors in variables)
+MAX_WANDER = 0.002
+
+
+def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
+                     ) -> tuple[float | None, str]:
+    """The drift spline's knot spacing from the speed sensors' error level.
+
+    ``psd0`` is the low-frequency PSD of the two speed errors together, (rad/s)²/Hz (from
+    the inertia regressions' residuals, :mod:`ident.inertia`). Integrated, it gives the
+    twist error a PSD ``psd0/(2πf)²``: above the spline's band ``f_c = 1/(2τ)`` its variance
+    is ``psd0/(4π²)·(1/f_c − 2/f_s)``. The longest τ of :data:`TAU_CHOICES` whose error
+    stays below :data:`MAX_WANDER` of the twist variance above ``f_c`` is taken.
+    Without speeds (angles) or an error estimate: :data:`DEFAULT_TAU`.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    if not ({"speed_in", "speed_out"} <= set(table.columns)) or not np.isfinite(psd0):
+        return DEFAULT_TAU, ""
+    t = table["time"].to_numpy(dtype=float)
+    wd = table["speed_in"].to_numpy(dtype=float) - table["speed_out"].to_numpy(dtype=float)
+    ok = np.isfinite(wd)
+    m = np.concatenate(([False], ok, [False])).astype(np.int8)
+    d = np.diff(m)
+    runs = list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+    dt = 1.0 / rate
+    step = max(1, int(rate // 100))  # the band of interest is far below 50 Hz
+    for tau in TAU_CHOICES:
+        fc = 0.5 / tau
+        sig, n = 0.0, 0
+        sos = butter(2, fc, btype="highpass", fs=rate / step, output="sos")
+        for a, b in runs:
+            if (b - a) * dt < 4.0 * tau:
+                continue
+            y = np.cumsum(wd[a:b]) * dt
+            yy = sosfiltfilt(sos, y[::step])
+            sig += float(np.sum(yy * yy))
+            n += yy.size
+        if n == 0:
+            continue
+        var_sig = sig / n
+        var_err = psd0 / (4.0 * np.pi**2) * max(1.0 / fc - 2.0 / rate, 0.0)
+        if var_err <= MAX_WANDER * var_sig:
+            return tau, (f"twist drift spline: knots every {tau:g} s (speed-error wander "
+                         f"{100 * var_err / var_sig:.2g} % of the twist above {fc:.3g} Hz)")
+    tau = TAU_CHOICES[-1]
+    return tau, (f"twist drift spline: knots every {tau:g} s, the shortest tried: the "
+                 "integrated speed errors still wander by more than "
+                 f"{100 * MAX_WANDER:g} % of the twist; k may be biased low — record "
+                 "faster or cleaner speeds, or the angles")
 
 
 def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:

@@ -304,7 +304,10 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
         d_se = (math.sqrt(2.0 * s2 / curv) * infl) if np.isfinite(curv) and curv > 0 \
             else math.nan
         b0 = float(beta[0])
-        extra: dict[str, float] = {"windows": float(win.n_windows)}
+        extra: dict[str, float] = {"windows": float(win.n_windows),
+                                   "noise_psd0": _long_run_psd(
+                                       y_w - _fitted(fit_at, d_est, beta, win, integ, t, th_w),
+                                       win, step / rate)}
         if governed and len(beta) > 1:
             extra["governor_gain"] = float(-beta[1] / b0) if b0 != 0 else math.nan
         if not np.isfinite(b0) or b0 <= 0 or not np.isfinite(cov[0, 0]):
@@ -318,6 +321,44 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
             est.why = _why_not(side, b0, r2)
         out.append(est)
     return out[0], out[1]
+
+
+def _fitted(fit_at: Any, d: float, beta: np.ndarray, win: _Windows, integ: np.ndarray,
+            t: np.ndarray, th_w: np.ndarray | None) -> np.ndarray:
+    """The regression's fitted speed (detrended windows) at skew ``d``."""
+    out = beta[0] * win.detrend(integ, t, -d)
+    if th_w is not None and beta.size > 1:
+        out = out + beta[1] * th_w
+    return out
+
+
+#: block length of the batch-means estimate of the speed error's long-run variance, s
+BLOCK_S = 0.25
+
+
+def _long_run_psd(r: np.ndarray, win: _Windows, h: float) -> float:
+    """One-sided low-frequency PSD level of the speed error, (rad/s)²/Hz, by batch means.
+
+    ``r`` is the speed regression's residual on the window samples (interval ``h`` s). Block
+    means over :data:`BLOCK_S` inside each window give the long-run variance
+    ``LRV = B·Var(block mean)`` (B samples a block) whatever the error's colour (coloured
+    sensor noise, interpolated slow messages); the PSD level at low frequency is ``2·h·LRV``.
+    """
+    b = max(int(round(BLOCK_S / h)), 1)
+    if r.size < 4 * b:
+        return float("nan")
+    pos = np.arange(r.size)
+    # block label: window label and position within the window
+    start = np.concatenate(([0], np.flatnonzero(np.diff(win.lab)) + 1))
+    first = np.repeat(start, np.diff(np.concatenate((start, [r.size]))))
+    blk = win.lab * 1_000_000 + (pos - first) // b
+    _, inv, cnt = np.unique(blk, return_inverse=True, return_counts=True)
+    means = np.bincount(inv, r) / cnt
+    full = cnt == b
+    if np.count_nonzero(full) < 4:
+        return float("nan")
+    lrv = b * float(np.var(means[full]))
+    return 2.0 * h * lrv
 
 
 def _why_not(side: str, b0: float, r2: float) -> str:

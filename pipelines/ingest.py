@@ -267,7 +267,11 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         state = ch.state or s.is_state
         if not state:
             v = anti_alias(t, v, rate, gap)
-        vals, valid = resample(t, v, grid, max_gap=gap, state=state)
+        # a channel slower than the grid (a 50-200 Hz speed message on a 1 kHz grid) is
+        # put on it with a cubic spline: straight lines would low-pass its oscillations
+        slow = checks.median_interval_ns > 1.5e9 / rate
+        vals, valid = resample(t, v, grid, max_gap=gap, state=state,
+                               cubic=slow and smap.interpolation == "cubic")
         cols[ch.name] = vals
         cols[f"valid_{ch.name}"] = valid
         reports.append(ChannelReport(ch.name, ch.source, ch.unit or s.unit, factor,

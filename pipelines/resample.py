@@ -3,7 +3,7 @@
 Rules (INGEST.md, "resampling pitfalls"): never extrapolate outwards (grid points before a
 channel's first or after its last sample are NaN, so a late-starting channel is NaN at the
 start), never interpolate across a gap longer than ``max_gap`` (NaN there), linear
-interpolation for continuous signals and hold for states, and an anti-alias low-pass filter
+interpolation for continuous signals (a cubic spline for a channel slower than the grid) and hold for states, and an anti-alias low-pass filter
 (zero-phase Butterworth at 0.4 × the output rate, run per gap-free segment) before any
 decimation. Every grid value carries a ``valid`` flag saying it rests on real samples.
 """
@@ -108,8 +108,31 @@ def anti_alias(t: np.ndarray, v: np.ndarray, out_rate: float, max_gap: float) ->
     return out
 
 
+def _cubic(t: np.ndarray, v: np.ndarray, g: np.ndarray, out: np.ndarray,
+           max_gap: float) -> None:
+    """Overwrite ``out`` with a not-a-knot cubic spline through every run of finite samples
+    whose intervals do not exceed ``max_gap`` (at least 4 samples); grid times outside a run
+    are left as they are (NaN or the linear value of a short run)."""
+    from scipy.interpolate import CubicSpline
+
+    ok = np.isfinite(v)
+    brk = np.flatnonzero((np.diff(t) > max_gap) | ~ok[1:] | ~ok[:-1]) + 1
+    starts = np.concatenate(([0], brk))
+    stops = np.concatenate((brk, [t.size]))
+    for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
+        if b - a < 4 or not ok[a]:
+            continue
+        lo = np.searchsorted(g, t[a], side="left")
+        hi = np.searchsorted(g, t[b - 1], side="right")
+        if hi <= lo:
+            continue
+        tt = (t[a:b] - t[a]).astype(float)
+        cs = CubicSpline(tt, v[a:b], bc_type="not-a-knot")
+        out[lo:hi] = cs((g[lo:hi] - t[a]).astype(float))
+
+
 def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
-             state: bool = False) -> tuple[np.ndarray, np.ndarray]:
+             state: bool = False, cubic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Values and validity of samples ``(t, v)`` on the grid (all times in ns).
 
     Parameters
@@ -122,6 +145,11 @@ def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
         Longest interval between two samples that may be interpolated (or held), ns.
     state : bool
         Hold the last value (states, enumerations) instead of interpolating.
+    cubic : bool
+        Interpolate with a cubic spline through each gap-free run instead of straight lines
+        (for a slow channel put on a faster grid: linear interpolation of a 50 Hz speed
+        message loses 3 % of a 4.7 Hz oscillation's amplitude and 17 % at 12 Hz, a cubic
+        spline 0.03 % and 1.3 %; the shaft twist integrated from it inherits the loss).
 
     Returns
     -------
@@ -153,5 +181,9 @@ def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
             w = np.where(ok, (g - t0) / np.where(span > 0, span, 1.0), 0.0)
             vi = v[jj] + w * (v[jj + 1] - v[jj])
             out[ok] = vi[ok]
+            if cubic and t.size >= 4:
+                lin = out.copy()
+                _cubic(t, v, g, out, max_gap)
+                out[~np.isfinite(lin)] = np.nan  # the spline never bridges what lines do not
     valid = np.isfinite(out)
     return out, valid

@@ -16,6 +16,7 @@ Example::
     [resample]
     rate_hz = 1000.0                       # uniform grid (default: the torque source's rate)
     max_gap_s = 0.05                       # longer gaps become NaN (default 3 intervals)
+    interpolation = "cubic"                # slower channels onto the grid: cubic | linear
     [channels.torque]
     source = "PtoTorque.Torque"            # "Message.Signal" | "/topic.field.path" | column
     unit = "N·m"                           # default: the DBC's unit
@@ -107,6 +108,8 @@ class SignalMap:
     rate_hz: float | None = None
     max_gap_s: float | None = None
     source: str = "<dict>"
+    #: how a channel slower than the grid is put on it: "cubic" (spline, default) | "linear"
+    interpolation: str = "cubic"
 
     @property
     def sources(self) -> list[str]:
@@ -116,7 +119,8 @@ class SignalMap:
     def with_dbc(self, dbc: list[str]) -> SignalMap:
         """A copy whose DBC list is replaced (``--dbc`` on the command line)."""
         return SignalMap(self.channels, tuple(dbc), self.dbc_per_bus, self.time_source,
-                         self.time_column, self.rate_hz, self.max_gap_s, self.source)
+                         self.time_column, self.rate_hz, self.max_gap_s, self.source,
+                         self.interpolation)
 
 
 def _num(v: Any, where: str, source: str, positive: bool = False) -> float:
@@ -217,13 +221,17 @@ def signal_map_from_dict(data: dict[str, Any], source: str = "<dict>",
     tb = data.get("table", {})
     _unknown(set(tb), {"time_column"}, "table.", source)
     rs = data.get("resample", {})
-    _unknown(set(rs), {"rate_hz", "max_gap_s"}, "resample.", source)
+    _unknown(set(rs), {"rate_hz", "max_gap_s", "interpolation"}, "resample.", source)
+    interp = rs.get("interpolation", "cubic")
+    if interp not in ("cubic", "linear"):
+        raise ConfigError(f"expected 'cubic' or 'linear', found {interp!r}",
+                          field="resample.interpolation", source=source)
     rate = None if "rate_hz" not in rs else _num(rs["rate_hz"], "resample.rate_hz", source,
                                                   positive=True)
     gap = None if "max_gap_s" not in rs else _num(rs["max_gap_s"], "resample.max_gap_s",
                                                    source, positive=True)
     return SignalMap(out, dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap,
-                     source)
+                     source, str(interp))
 
 
 def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:

@@ -48,9 +48,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-skew", action="store_true",
                    help="do not estimate and correct the delay of the speed channels "
                    "against the torque")
-    p.add_argument("--drift-knots", type=float, default=DEFAULT_TAU, metavar="SECONDS",
-                   help="knot spacing of the twist-drift spline, s (default %(default)g; 0: "
-                   "offset and linear drift only)")
+    p.add_argument("--drift-knots", default="auto", metavar="SECONDS",
+                   help="knot spacing of the twist-drift spline, s (default auto: from the "
+                   "speed sensors' error level; 0: offset and linear drift only)")
     p.add_argument("--torque-calibration", type=float, default=0.25, metavar="PERCENT",
                    help="relative standard uncertainty of the torque transducers' gain, %% "
                    "(default %(default)g); added to the intervals of k, c, the slip torque "
@@ -105,12 +105,20 @@ def run(args: argparse.Namespace) -> int:
 
     table = read_signal_table(Path(args.recording), args.signals)
     driveline = load_config(args.driveline).driveline if args.driveline else None
-    if args.drift_knots < 0:
-        raise ConfigError(f"must be ≥ 0 s, found {args.drift_knots:g}", field="--drift-knots")
+    tau: float | str | None = "auto"
+    if args.drift_knots != "auto":
+        try:
+            tau = float(args.drift_knots)
+        except ValueError:
+            raise ConfigError(f"expected auto or seconds, found {args.drift_knots!r}",
+                              field="--drift-knots") from None
+        if tau < 0:
+            raise ConfigError(f"must be ≥ 0 s, found {tau:g}", field="--drift-knots")
+        tau = tau or None
     res = fit(table, args.model, estimator=args.estimator, driveline=driveline,
               params=_overrides(args.fix, args.bound), method=args.method,
               operating_point=not args.no_operating_point, nan_policy=args.nan,
-              skew=not args.no_skew, drift_tau=args.drift_knots or None,
+              skew=not args.no_skew, drift_tau=tau,
               torque_calibration=_percent(args.torque_calibration))
     print(res.report())
     if args.json:
