@@ -426,7 +426,6 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
 
     if not ({"speed_in", "speed_out"} <= set(table.columns)) or not np.isfinite(psd0):
         return DEFAULT_TAU, ""
-    t = table["time"].to_numpy(dtype=float)
     wd = table["speed_in"].to_numpy(dtype=float) - table["speed_out"].to_numpy(dtype=float)
     ok = np.isfinite(wd)
     m = np.concatenate(([False], ok, [False])).astype(np.int8)

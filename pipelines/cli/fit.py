@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 
 def register(subparsers: Any) -> None:
     """Add the ``fit`` sub-command."""
-    from pipelines.cli._choices import DEFAULT_TAU, MODELS  # = ident.drift's, ident.params'
+    from pipelines.cli._choices import MODELS  # = ident.params.MODELS (a light module)
 
     p = subparsers.add_parser(
         "fit", help="identify stiffness, damping, backlash, overrun and slip from a recording",
