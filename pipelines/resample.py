@@ -4,8 +4,9 @@ Rules (INGEST.md, "resampling pitfalls"): never extrapolate outwards (grid point
 channel's first or after its last sample are NaN, so a late-starting channel is NaN at the
 start), never interpolate across a gap longer than ``max_gap`` (NaN there), linear
 interpolation for continuous signals (a cubic spline for a channel slower than the grid)
-and hold for states, and an anti-alias low-pass filter (zero-phase Butterworth at 0.4 × the output rate, run per gap-free segment) before any
-decimation. Every grid value carries a ``valid`` flag saying it rests on real samples.
+and hold for states, and an anti-alias low-pass filter (zero-phase Butterworth at 0.4 × the
+output rate, run per gap-free segment) before any decimation. Every grid value carries a
+``valid`` flag saying it rests on real samples.
 """
 
 from __future__ import annotations
