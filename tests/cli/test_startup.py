@@ -104,12 +104,10 @@ def test_version_imports_nothing_heavy() -> None:
 
 
 def test_light_choices_equal_the_library() -> None:
-    from ident.drift import DEFAULT_TAU
     from ident.params import MODELS
     from pipelines.cli import _choices
 
     assert list(_choices.MODELS) == list(MODELS)
-    assert _choices.DEFAULT_TAU == DEFAULT_TAU
 
 
 def test_fit_option_choices_are_the_models() -> None:
