@@ -14,8 +14,10 @@ What a field set-up on a tractor's J1939 bus records, frame by frame:
   ISOBUS rear p.t.o. output shaft speed (PGN 0xFE43, SA 0xF0, 0.125 rpm/bit) at 50-100 Hz.
 * **Torque telemetry** (Proprietary B PGN 0xFF10, SA 0xA2) at 500 or 1000 Hz: shaft torque
   and load torque, 0.2 N·m/bit, each with its own zero offset (±1-3 % of the record's span
-  of that signal) and ONE common gain error (±0.5-1 %, the same factor on both transducers,
-  e.g. one calibration of the DAQ's excitation). The truth stays the physical values: the
+  of that signal) and ONE common gain error (±0.1-0.5 %, the same factor on both
+  transducers, e.g. one calibration of the DAQ's excitation: a shunt-calibrated class-0.5
+  telemetry, which is what ``ident.fit``'s default torque calibration uncertainty of
+  0.25 % standard, ±0.5 % at 95 %, declares). The truth stays the physical values: the
   gain error scales every torque-derived parameter (k, c, T_s, k1, I1, I2) by the gain, so
   a fit can be no closer to the truth than |gain − 1| on those; f_n and angles are not
   affected.
@@ -136,7 +138,7 @@ def draw_setup(rng: np.random.Generator, duration: float, n_gaps: int) -> Sensor
         a = float(rng.uniform(0.1, 0.9) * duration)
         gaps.append((a, d))
     gaps.sort()
-    s = SensorSetup(gain=1.0 + sign() * rng.uniform(0.005, 0.01),
+    s = SensorSetup(gain=1.0 + sign() * rng.uniform(0.001, 0.005),
                     offset_shaft_frac=sign() * rng.uniform(0.01, 0.03),
                     offset_load_frac=sign() * rng.uniform(0.01, 0.03),
                     skew_s=skew, latency_speed_s=lat_s, latency_torque_s=lat_t, rho=rho,
