@@ -621,6 +621,32 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     for pname in unident:
         p[pname].set(value=0.0, vary=False)
 
+    # ---- warm start of the drift spline ------------------------------------------------------
+    # the hardening spring (a smooth law that contains the linear one) starts from the
+    # linear candidate's twist-offset spline: on a record with a strong wander its start
+    # stage would otherwise work on a twist whose level drifts by more than the curvature
+    # shows, and settle on the wrong branch (a large offset and a low k). The threshold
+    # laws do not: the linear spline absorbs part of their contact events.
+    warm = None
+    if drift_tau and rec.source == "speeds" and cache is not None and model == "hardening" \
+            and ("linear_spline", drift_tau) in cache:
+        from ident.drift import DriftSpline
+
+        fkey = ("spline_full", drift_tau, n_all)
+        fsp = cache.get(fkey)
+        if fsp is None:
+            fsp = DriftSpline(rec.time, rec.segment, drift_tau, rec.segments)
+            cache[fkey] = fsp
+        warm = np.asarray(cache[("linear_spline", drift_tau)])
+        if fsp.n_coef == warm.size:
+            import dataclasses
+
+            rec = dataclasses.replace(rec, twist=rec.twist + fsp.basis @ warm,
+                                      twist_rate=rec.twist_rate + fsp.rate_basis @ warm)
+            extra["drift_warm_start"] = "the linear candidate's spline"
+        else:
+            warm = None
+
     # ---- start values -----------------------------------------------------------------------
     t0 = _time.perf_counter()
     slip = None
@@ -749,7 +775,8 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
                                  covariance=not drift)
     if drift:
         assert drift_tau is not None
-        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache)
+        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache,
+                                     rec.segments, warm)
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
@@ -842,7 +869,9 @@ def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]
 
 def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau: float,
                   gn: dict[str, Any], extra: dict[str, Any],
-                  cache: dict[Any, Any] | None = None
+                  cache: dict[Any, Any] | None = None,
+                  spans: list[tuple[float, float]] | None = None,
+                  warm: np.ndarray | None = None
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Alternate the twist-offset spline (:mod:`ident.drift`) and Gauss-Newton steps of the
     law parameters; the covariance at the end has the spline's column space projected out
@@ -852,14 +881,15 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
     key = ("spline", full.t.size, float(full.t[0]), float(full.t[-1]), tau)
     spl = cache.get(key) if cache is not None else None
     if spl is None:
-        spl = DriftSpline(full.t, full.seg, tau)
+        spl = DriftSpline(full.t, full.seg, tau, spans)
         if cache is not None:
             cache[key] = spl
     if spl.n_coef == 0:
         p, covar, gn = _gauss_newton(full, p, var_names, n_iter=1)
         extra["drift_spline"] = {"tau_s": tau, "coefficients": 0}
         return p, None, gn
-    coef = np.zeros(spl.n_coef)
+    # a warm start (the linear candidate's spline, already in the twist) is part of it
+    coef = np.zeros(spl.n_coef) if warm is None or warm.size != spl.n_coef else warm.copy()
     covar = None
     ystd = max(float(np.std(full.y0)), 1e-12)
     rounds = 0
@@ -899,6 +929,8 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         best = c
         if small:
             break
+    if cache is not None and full.model == "linear":
+        cache[("linear_spline", tau)] = coef.copy()
     # the covariance at the solution, with the spline's columns projected out
     design = spl.design(*(g / full.sigma for g in _gains(full, p.valuesdict())))
     p, covar, gn = _gauss_newton(

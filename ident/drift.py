@@ -55,7 +55,8 @@ class DriftSpline:
         Number of spline coefficients m (0: no segment is long enough).
     """
 
-    def __init__(self, time: np.ndarray, segment: np.ndarray, tau: float = DEFAULT_TAU):
+    def __init__(self, time: np.ndarray, segment: np.ndarray, tau: float = DEFAULT_TAU,
+                 spans: list[tuple[float, float]] | None = None):
         self.tau = float(tau)
         n = time.size
         dblocks = []
@@ -66,14 +67,18 @@ class DriftSpline:
         for s in np.unique(segment):
             idx = np.flatnonzero(segment == s)
             t = time[idx]
-            span = float(t[-1] - t[0])
+            # the knots come from the segment's own span (``spans``: the full record's, so
+            # that a subsample and the full record share one basis)
+            a0, a1 = (float(t[0]), float(t[-1])) if spans is None else spans[int(s)]
+            span = a1 - a0
             if span < 2.0 * self.tau:
                 continue
             nint = max(int(round(span / self.tau)), 2)
-            inner = np.linspace(t[0], t[-1], nint + 1)
-            knots = np.concatenate(([t[0]] * 3, inner, [t[-1]] * 3))
+            inner = np.linspace(a0, a1, nint + 1)
+            knots = np.concatenate(([a0] * 3, inner, [a1] * 3))
+            t = np.clip(t, a0, a1)
             mk = knots.size - 4
-            b = BSpline.design_matrix(np.clip(t, t[0], t[-1]), knots, 3).tocoo()
+            b = BSpline.design_matrix(t, knots, 3).tocoo()
             # derivative basis: d/dt of each basis function
             db = _derivative_design(t, knots, mk).tocoo()
             rows_all.append(idx[b.row])

@@ -348,6 +348,35 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
                       "message": o.message, "n_free": o.n_free,
                       "refits": int(o.extra.get("refits", 0))})
+    # a candidate that contains the linear shaft (hardening at k1 = 0) but fits worse than
+    # it is stuck in a local minimum: refit it from the linear solution
+    lin = outs.get("linear")
+    if lin is not None and "hardening" in outs and first == "characteristic" and (
+            float(outs["hardening"].residual @ outs["hardening"].residual)
+            > float(lin.residual @ lin.residual)):
+        start = lmfit.Parameters()
+        for name in ("k", "c", "twist_offset", "twist_drift"):
+            if name in lin.params and lin.params[name].vary:
+                start.add(name, value=float(lin.params[name].value),
+                          min=lin.params[name].min, max=lin.params[name].max)
+        start.add("k1", value=1e-3 * float(lin.params["k"].value), min=0.0)
+        if params is not None:
+            for name, q in params.items():
+                start[name] = q
+        try:
+            with threadpool_limits(1):
+                o2 = _run(first, table, "hardening", driveline, start, method, None,
+                          drift_tau, cache)
+            if float(o2.residual @ o2.residual) < float(
+                    outs["hardening"].residual @ outs["hardening"].residual):
+                o2.extra["refits"] = int(outs["hardening"].extra.get("refits", 0)) + 1
+                outs["hardening"] = o2
+                for c in cands:
+                    if c["model"] == "hardening":
+                        c.update(success=o2.success, bic=o2.bic, aic=o2.aic,
+                                 message=o2.message, refits=o2.extra["refits"])
+        except IdentificationError:
+            pass
     t_sel = time.perf_counter()
     ok = {m: o for m, o in outs.items() if o.success}
     if not ok:
