@@ -135,6 +135,10 @@ def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool 
         # a hardening spring: softening is not in the model set, so k1 ≥ 0 (on linear data
         # k1 sits at its bound and the linear model wins by BIC)
         p.add("k1", value=0.0, min=0.0)
+    if model in ("backlash",) + OVERRUN_MODELS:
+        # where the shaft opens the true torque is zero: the transducer's zero offset is
+        # seen there, and left out it would bend the law (k, the gap) to carry it
+        p.add("torque_offset", value=0.0)
     p.add("overrun", value=1.0 if model in OVERRUN_MODELS else 0.0, vary=False)
     if model in OVERRUN_MODELS:
         p.add("pitch", value=math.inf, min=0.0, vary=False)
@@ -254,13 +258,15 @@ class _Problem:
 
     def _fused(self, v: dict[str, float]) -> np.ndarray:
         gap = v.get("backlash", 0.0) if self.code == 1 else v.get("freeplay", 0.0)
+        b = float(v.get("torque_offset", 0.0))
+        tq = self.tq if b == 0.0 else self.tq - b
         residual_kernel(self.code, float(v["k"]), float(v["c"]), float(gap),
                         float(v.get("k1", 0.0)), float(v.get("slip_torque", math.inf)),
                         float(self.eps), float(v["twist_drift"]),
                         float(v.get("twist_scale", 0.0)),
                         _offsets(v, self.n_seg).astype(float),
                         float(self.pitch) if self.memory else math.inf, self.y0, self.yd,
-                        self.t, self.seg, self.kb, self.kbd, self.ys, self.bs, self.tq,
+                        self.t, self.seg, self.kb, self.kbd, self.ys, self.bs, tq,
                         1.0 / self.sigma, self.r, self.out, self.mem)
         return self.r
 
@@ -356,7 +362,8 @@ def _jacobian(prob: _Problem, v: dict[str, float], names: list[str], p: lmfit.Pa
 
 #: absolute scales of the finite-difference steps (relative steps fail near zero)
 _SCALES = {"k": 1.0, "c": 1e-2, "backlash": 1e-4, "freeplay": 1e-4, "slip_torque": 1e-2,
-           "k1": 1.0, "twist_offset": 1e-4, "twist_drift": 1e-6, "twist_scale": 1e-6}
+           "k1": 1.0, "twist_offset": 1e-4, "twist_drift": 1e-6, "twist_scale": 1e-6,
+           "torque_offset": 1e-2}
 
 
 def _acf_time(r: np.ndarray) -> float:
@@ -780,7 +787,8 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
-    pred = full.predict(p).copy()
+    law = full.predict(p).copy()
+    pred = law + float(p["torque_offset"].value) if "torque_offset" in p else law
     resid = (full.tq - pred) / sigma
 
     # ---- diagnostics and verdict ------------------------------------------------------------
@@ -802,7 +810,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     elif model == "slip":
         p["breakaway_torque"].set(expr="slip_torque")
     if model in ("backlash",) + OVERRUN_MODELS:
-        engaged = np.abs(pred) > 1e-9 * max(span, 1.0)
+        engaged = np.abs(law) > 1e-9 * max(span, 1.0)
         extra["disengaged_share"] = float(np.mean(~engaged))
         extra["engaged"] = engaged
         extra["engaged_time"] = full.t.copy()  # the sample times of the mask, s

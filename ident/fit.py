@@ -566,7 +566,7 @@ def _add_inertias(table: pd.DataFrame, out: EstimatorOutput, model: str,
     """
     fixed = lmfit.Parameters()
     for name, p in out.params.items():
-        if name.startswith("twist_") or name == "overrun":
+        if name.startswith("twist_") or name in ("overrun", "torque_offset"):
             continue
         fixed.add(name, value=p.value, vary=False)
     if params is not None:
@@ -715,7 +715,7 @@ def reliability(res: FitResult, out: EstimatorOutput) -> tuple[bool, list[str]]:
     if not res.success:
         warns.append(f"the fit did not succeed: {res.message}")
     for name, pe in res.parameters.items():
-        if not pe.vary or name.startswith("twist_"):
+        if not pe.vary or name.startswith("twist_") or name == "torque_offset":
             continue
         q = out.params[name] if name in out.params else None
         if q is not None and q.expr is None:

@@ -24,6 +24,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "slip_torque": ("N·m", "slip torque of the overload clutch"),
     "breakaway_torque": ("N·m", "breakaway torque of the overload clutch"),
     "k1": ("N·m/rad²", "hardening coefficient (tangent stiffness k + k1·|y|)"),
+    "torque_offset": ("N·m", "zero offset of the torque transducer (seen where the shaft "
+                      "carries no torque: an open backlash, an overrunning clutch)"),
     "I1": ("kg·m²", "referred drive-side (tractor) inertia"),
     "I2": ("kg·m²", "referred machine-side inertia"),
     "twist_offset": ("rad", "static deflection: twist at t = 0 not seen by speed integration"),
