@@ -179,6 +179,8 @@ TORQUE_CALIBRATION = 0.0025
 TORQUE_SCALED = ("k", "c", "k1", "slip_torque", "breakaway_torque", "I1", "I2")
 
 
+#: two-sided 95 % normal quantile
+Z95_FIT = 1.959963984540054
 #: a skew is applied when it exceeds this many standard errors and this many seconds
 SKEW_SIGNIFICANCE = 3.0
 SKEW_MIN_S = 5e-5
@@ -377,6 +379,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                  message=o2.message, refits=o2.extra["refits"])
         except IdentificationError:
             pass
+    _fold_zero_freeplay(outs, cands)
     t_sel = time.perf_counter()
     ok = {m: o for m, o in outs.items() if o.success}
     if not ok:
@@ -485,6 +488,42 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
                  "integrated speed errors still wander by more than "
                  f"{100 * MAX_WANDER:g} % of the twist; k may be biased low — record "
                  "faster or cleaner speeds, or the angles")
+
+
+def _fold_zero_freeplay(outs: dict[str, EstimatorOutput], cands: list[dict[str, Any]]
+                        ) -> None:
+    """A free play + overrun fit whose free play is indistinguishable from zero *is* an
+    overrun-clutch fit (a sprag, or the memory clutch of its pitch); when it fits better
+    than the overrun candidate's own (a different start or grid stage found the better
+    minimum), it becomes the overrun candidate, so that selection compares like with like
+    and the simpler model wins the tie."""
+    fo, ov = outs.get("freeplay-overrun"), outs.get("overrun")
+    if fo is None or ov is None or "freeplay" not in fo.params:
+        return
+    q = fo.params["freeplay"]
+    if not (np.isfinite(q.value) and q.vary):
+        return
+    se = q.stderr if q.stderr is not None and np.isfinite(q.stderr) else 0.0
+    if q.value > max(Z95_FIT * se, 1e-9):
+        return
+    if float(fo.residual @ fo.residual) >= float(ov.residual @ ov.residual):
+        return
+    p = fo.params.copy()
+    del p["freeplay"]
+    names = [n for n in fo.var_names if n != "freeplay"]
+    cov = None
+    if fo.covar is not None and "freeplay" in fo.var_names:
+        j = fo.var_names.index("freeplay")
+        keep = [i for i in range(len(fo.var_names)) if i != j]
+        cov = fo.covar[np.ix_(keep, keep)]
+    folded = replace(fo, model="overrun", params=p, var_names=names, covar=cov,
+                     n_free=fo.n_free - 1, success=True,
+                     message="the free play + overrun fit with zero free play",
+                     extra={**fo.extra, "folded_from": "freeplay-overrun"})
+    outs["overrun"] = folded
+    for c in cands:
+        if c["model"] == "overrun":
+            c.update(success=True, bic=folded.bic, aic=folded.aic, message=folded.message)
 
 
 def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:
