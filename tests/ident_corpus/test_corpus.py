@@ -126,11 +126,12 @@ def test_recording_ingests(corpus_dir, truths, name):
 # (each count may fall by at most one case: a borderline case can flip with the CPU's
 # floating point). The issue stays open until the targets hold; raise these as it improves.
 ACHIEVED = {
-    "model_right": 32,            # of 36
-    "k": 22, "c": 30,             # within 1 % / 5 %, of the 32 right-model cases
+    "model_right": 33,            # of 36
+    "k": 28, "c": 31,             # within 1 % / 5 %, of the 33 right-model cases
+    "backlash": 5, "freeplay": 2, "slip_torque": 2, "k1": 5,   # of 5, 2, 3, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
-    "fn": 28,                     # within 1 %, of 36
-    "coverage": 121,              # of 162 nominal 95 % intervals
+    "fn": 32,                     # within 1 %, of 36
+    "coverage": 136,              # of 162 nominal 95 % intervals
 }
 SLACK = 1
 
@@ -148,7 +149,8 @@ def test_model_selection(evaluation):
         f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong))
 
 
-@pytest.mark.parametrize("name", ["k", "c", "I1", "I2", "fn"])
+@pytest.mark.parametrize("name", ["k", "c", "backlash", "freeplay", "slip_torque", "k1", "I1",
+                                  "I2", "fn"])
 def test_parameters_within_tolerance(evaluation, name):
     rows = [r for r in evaluation["rows"] if name in r["ok"]]
     good = [r["case"] for r in rows if r["ok"][name]]
