@@ -1,4 +1,4 @@
-"""``ptoid report RECORDING --signals MAP [--driveline CONFIG] [--model auto] --out DIR``.
+"""``ptoid report RECORDING [--signals MAP] [--driveline CONFIG] [--model auto] --out DIR``.
 
 Runs ingest → fit → fatigue on one recording and writes ``DIR/report.html`` (self-contained,
 opens from disk), ``result.json``, ``cycles.csv`` and ``signals.parquet``
@@ -23,7 +23,8 @@ def register(subparsers: Any) -> None:
         description="Ingest, fit and rainflow-count one recording and write a self-contained "
         "report folder: report.html, result.json, cycles.csv, signals.parquet.")
     p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or DAQ table")
-    p.add_argument("--signals", required=True, metavar="MAP", help="channel map (signals.toml)")
+    p.add_argument("--signals", metavar="MAP",
+                   help="channel map (default: RECORDING.signals.toml beside the recording)")
     p.add_argument("--driveline", metavar="CONFIG",
                    help="TOML driveline file or preset: known inertias and the [fleet] band")
     p.add_argument("--model", default="auto", choices=["auto", *MODELS])
@@ -47,7 +48,16 @@ def run(args: argparse.Namespace) -> int:
                           field="--m") from None
     if not ms:
         raise ConfigError("no Wöhler exponent given", field="--m")
-    res = make_report(args.recording, args.signals, args.out, driveline=args.driveline,
+    from pathlib import Path
+
+    from pipelines.sidecar import sidecar_map
+
+    signals = args.signals or sidecar_map(Path(args.recording))
+    if signals is None:
+        raise ConfigError(f"{args.recording}: no channel map: give --signals signals.toml or put "
+                          f"{Path(args.recording).name}.signals.toml beside it (see `ptoid "
+                          "init-signals`)", field="--signals")
+    res = make_report(args.recording, signals, args.out, driveline=args.driveline,
                       model=args.model, sn=args.sn, m=ms,
                       operating_point=not args.no_operating_point)
     print(res.key_numbers())

@@ -361,7 +361,8 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
                         if fit is not None and "error" in fit.data_estimate else "")}
     dfn = data_est.get("natural_frequency_hz")
     figs.append(("natural-frequency", "Natural frequency: fitted model (95 % interval from "
-                 "k), model at the operating point and data, against the tractor-fleet band",
+                 "k, c and the inertias), model at the operating point and data, against the "
+                 "tractor-fleet band",
                  G.natural_frequency(fd, model_fn, _fn_interval(fit, model_fn),
                                      dfn if isinstance(dfn, float) else None,
                                      fit.effective_resonance if fit else None)))
