@@ -541,7 +541,9 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     if rec is None:
         rec = reconstruct_twist(table, source=twist_source, nan_policy=nan_policy,
                                 lowpass=lowpass, name=name)
-        if drift_tau and rec.source == "speeds" and rec.scale_basis is not None:
+        if (drift_tau and rec.source == "speeds" and rec.scale_basis is not None
+                and params is not None and "twist_scale" in params
+                and params["twist_scale"].vary):
             rec = _orthogonal_scale_basis(rec, drift_tau)
         if cache is not None:
             cache[rkey] = rec

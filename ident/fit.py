@@ -31,6 +31,7 @@ from ident.result import (
     parameter_estimates,
 )
 from ident.signal_table import validate_signal_table
+from ident.twist import true_runs
 from sim.driveline import Driveline, two_inertia
 from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipClutch
 
@@ -164,10 +165,8 @@ def nan_spans(table: pd.DataFrame) -> list[tuple[float, float, list[str]]]:
     if not bad.any():
         return []
     t = table["time"].to_numpy(dtype=float)
-    m = np.concatenate(([False], bad, [False])).astype(np.int8)
-    d = np.diff(m)
     out = []
-    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+    for a, b in true_runs(bad):
         chans = [c for j, c in enumerate(cols) if not np.all(np.isfinite(vals[a:b, j]))]
         out.append((float(t[a]), float(t[b - 1]), chans))
     return out
@@ -459,10 +458,7 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
     if not ({"speed_in", "speed_out"} <= set(table.columns)) or not np.isfinite(psd0):
         return DEFAULT_TAU, ""
     wd = table["speed_in"].to_numpy(dtype=float) - table["speed_out"].to_numpy(dtype=float)
-    ok = np.isfinite(wd)
-    m = np.concatenate(([False], ok, [False])).astype(np.int8)
-    d = np.diff(m)
-    runs = list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+    runs = true_runs(np.isfinite(wd))
     dt = 1.0 / rate
     step = max(1, int(rate // 100))  # the band of interest is far below 50 Hz
     for tau in TAU_CHOICES:
@@ -711,10 +707,8 @@ def _data_estimate(table: pd.DataFrame, out: EstimatorOutput, dis: EventStats | 
     if dis is not None and dis.share > 0.01 and "engaged_time" in out.extra:
         eng = np.asarray(out.extra["engaged"], bool)
         te = np.asarray(out.extra["engaged_time"], float)
-        m = np.concatenate(([False], eng, [False])).astype(np.int8)
-        d = np.diff(m)
         runs = [(te[a] + ENGAGED_MARGIN_S, te[b - 1] - ENGAGED_MARGIN_S)
-                for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True)]
+                for a, b in true_runs(eng)]
         runs = [(a, b) for a, b in runs if b - a >= MIN_ENGAGED_S]
         longest = max((b - a for a, b in runs), default=0.0)
         if not runs:

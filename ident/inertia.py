@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ident.twist import integrate_trapezoid, true_runs
+
 #: window of the per-window detrending, s (removes content below about 1/WINDOW_S Hz)
 WINDOW_S = 4.0
 #: shortest stretch between gaps that is used, s
@@ -72,20 +74,6 @@ class InertiaEstimate:
         return {"name": self.name, "value": self.value, "stderr": self.stderr,
                 "skew_s": self.skew_s, "skew_stderr_s": self.skew_stderr_s, "r2": self.r2,
                 **self.extra, "why": self.why}
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = np.concatenate(([False], mask, [False])).astype(np.int8)
-    d = np.diff(m)
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(),
-                    strict=True))
-
-
-def _cumtrapz(x: np.ndarray, dt: float) -> np.ndarray:
-    out = np.empty_like(x)
-    out[0] = 0.0
-    np.cumsum(0.5 * dt * (x[1:] + x[:-1]), out=out[1:])
-    return out
 
 
 class _Windows:
@@ -253,7 +241,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
             ok &= np.isfinite(table[ch].to_numpy(dtype=float))
         margin = int(math.ceil(MAX_SKEW_S * rate)) + 2
         w_min = max(int(round(MIN_WINDOW_S * rate)), 16)
-        runs = [(a, b) for a, b in _runs(ok) if b - a >= w_min + 2 * margin]
+        runs = [(a, b) for a, b in true_runs(ok) if b - a >= w_min + 2 * margin]
         n_used = sum(b - a for a, b in runs)
         step = max(1, n_used // MAX_SAMPLES)
         win = _Windows(runs, w, step, margin=margin, w_min=w_min)
@@ -272,9 +260,9 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
         integ = np.zeros(t.size)
         theta = np.zeros(t.size)
         for a, b in runs:
-            integ[a:b] = _cumtrapz(np.nan_to_num(force[a:b]), dt)
+            integ[a:b] = integrate_trapezoid(np.nan_to_num(force[a:b]), dt)
             if side == "I1" and not drive:
-                theta[a:b] = _cumtrapz(om[a:b] - np.mean(om[a:b]), dt)
+                theta[a:b] = integrate_trapezoid(om[a:b] - np.mean(om[a:b]), dt)
         governed = side == "I1" and not drive
         # the speed is delayed by d: ω_meas(t) = ω(t − d) = F(t − d)/I. The smooth integral
         # is shifted, never the noisy speed: interpolating a noisy signal at a fractional
@@ -382,7 +370,7 @@ def align_speeds(table: pd.DataFrame, skews: dict[str, float]) -> pd.DataFrame:
             continue
         x = out[ch].to_numpy(dtype=float)
         y = np.full_like(x, np.nan)
-        for a, b in _runs(np.isfinite(x)):
+        for a, b in true_runs(np.isfinite(x)):
             tt = t[a:b]
             q = tt + d
             v = np.interp(q, tt, x[a:b])

@@ -116,7 +116,7 @@ class TwistRecord:
         return base + off[self.segment]
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Start and stop (exclusive) indices of the runs of True in a boolean array."""
     m = np.concatenate(([False], mask, [False])).astype(np.int8)
     d = np.diff(m)
@@ -217,7 +217,7 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
     finite = np.ones(t.size, dtype=bool)
     for ch in used:
         finite &= np.isfinite(table[ch].to_numpy(dtype=float))
-    bad = _runs(~finite)
+    bad = true_runs(~finite)
     dropped = [(float(t[a]), float(t[b - 1])) for a, b in bad]
     if bad and nan_policy == "raise":
         a, b = bad[0]
@@ -227,7 +227,7 @@ def reconstruct_twist(table: pd.DataFrame, *, source: TwistSource = "auto",
             f"{name}: NaN run in {', '.join(chans)} from {t[a]:.6g} s to {t[b - 1]:.6g} s "
             f"({b - a} samples; {len(bad)} run(s) in all); pass nan_policy='omit' to split the "
             "record into segments with separate twist offsets")
-    good = _runs(finite)
+    good = true_runs(finite)
     good = [(a, b) for a, b in good if b - a >= 10]
     if not good:
         raise IdentificationError(f"{name}: fewer than 10 consecutive finite samples of "
