@@ -639,22 +639,18 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     warm = None
     if drift_tau and rec.source == "speeds" and cache is not None and model == "hardening" \
             and ("linear_spline", drift_tau) in cache:
-        from ident.drift import DriftSpline
+        from ident.drift import evaluate_spline
 
-        fkey = ("spline_full", drift_tau, n_all)
-        fsp = cache.get(fkey)
-        if fsp is None:
-            fsp = DriftSpline(rec.time, rec.segment, drift_tau, rec.segments)
-            cache[fkey] = fsp
         warm = np.asarray(cache[("linear_spline", drift_tau)])
-        if fsp.n_coef == warm.size:
+        try:
+            off, rate = evaluate_spline(rec.time, rec.segment, drift_tau, rec.segments, warm)
+        except ValueError:
+            warm = None
+        else:
             import dataclasses
 
-            rec = dataclasses.replace(rec, twist=rec.twist + fsp.basis @ warm,
-                                      twist_rate=rec.twist_rate + fsp.rate_basis @ warm)
+            rec = dataclasses.replace(rec, twist=rec.twist + off, twist_rate=rec.twist_rate + rate)
             extra["drift_warm_start"] = "the linear candidate's spline"
-        else:
-            warm = None
 
     # ---- start values -----------------------------------------------------------------------
     t0 = _time.perf_counter()

@@ -64,19 +64,7 @@ class DriftSpline:
         m = 0
         # second differences within each segment's coefficients
         pen_rows: list[np.ndarray] = []
-        for s in np.unique(segment):
-            idx = np.flatnonzero(segment == s)
-            t = time[idx]
-            # the knots come from the segment's own span (``spans``: the full record's, so
-            # that a subsample and the full record share one basis)
-            a0, a1 = (float(t[0]), float(t[-1])) if spans is None else spans[int(s)]
-            span = a1 - a0
-            if span < 2.0 * self.tau:
-                continue
-            nint = max(int(round(span / self.tau)), 2)
-            inner = np.linspace(a0, a1, nint + 1)
-            knots = np.concatenate(([a0] * 3, inner, [a1] * 3))
-            t = np.clip(t, a0, a1)
+        for _s, idx, t, knots in _segment_knots(time, segment, self.tau, spans):
             mk = knots.size - 4
             b = BSpline.design_matrix(t, knots, 3).tocoo()
             # derivative basis: d/dt of each basis function
@@ -122,19 +110,62 @@ class DriftSpline:
         return (sp.diags(gain_y) @ self.basis + sp.diags(gain_rate) @ self.rate_basis).tocsr()
 
 
+def _segment_knots(time: np.ndarray, segment: np.ndarray, tau: float,
+                   spans: list[tuple[float, float]] | None
+                   ) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """``(segment, sample indices, clipped times, knots)`` of every segment long enough for
+    a spline (≥ 2·tau); the knots come from the segment's own span, or from ``spans`` (the
+    full record's, so that a subsample and the full record share one basis)."""
+    out = []
+    for s in np.unique(segment):
+        idx = np.flatnonzero(segment == s)
+        t = time[idx]
+        a0, a1 = (float(t[0]), float(t[-1])) if spans is None else spans[int(s)]
+        span = a1 - a0
+        if span < 2.0 * tau:
+            continue
+        nint = max(int(round(span / tau)), 2)
+        inner = np.linspace(a0, a1, nint + 1)
+        knots = np.concatenate(([a0] * 3, inner, [a1] * 3))
+        out.append((int(s), idx, np.clip(t, a0, a1), knots))
+    return out
+
+
+def evaluate_spline(time: np.ndarray, segment: np.ndarray, tau: float,
+                    spans: list[tuple[float, float]] | None, coef: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The offset ``B·a`` (rad) and its rate ``B'·a`` (rad/s) of :class:`DriftSpline`'s
+    basis with coefficients ``coef``, evaluated without building the sparse basis (O(n),
+    for a long record that is fitted on a subsample)."""
+    off = np.zeros(time.size)
+    rate = np.zeros(time.size)
+    m = 0
+    for _, idx, t, knots in _segment_knots(time, segment, tau, spans):
+        mk = knots.size - 4
+        spl = BSpline(knots, np.asarray(coef[m:m + mk], dtype=float), 3, extrapolate=False)
+        off[idx] = spl(t)
+        rate[idx] = spl.derivative()(t)
+        m += mk
+    if m != coef.size:
+        raise ValueError(f"{coef.size} spline coefficients for a basis of {m}")
+    return off, rate
+
+
 def _derivative_design(t: np.ndarray, knots: np.ndarray, m: int) -> sp.csr_matrix:
     """Design matrix of the first derivative of every cubic B-spline basis function."""
-    # B'_j(t) = 3/(t_{j+3}-t_j)·B_{j,2}(t) − 3/(t_{j+4}-t_{j+1})·B_{j+1,2}(t)
+    # B'_j(t) = 3/(t_{j+3}-t_j)·B_{j,2}(t) − 3/(t_{j+4}-t_{j+1})·B_{j+1,2}(t), where B_{j,2}
+    # on the full knots is column j−1 of the quadratic design on knots[1:-1] (m − 1
+    # columns); the clamped ends make the terms without a column vanish (a1[0] = a2[m−1] = 0)
     k2 = knots[1:-1]
     b2 = BSpline.design_matrix(np.clip(t, k2[0], k2[-1]), k2, 2).tocsc()
-    n2 = b2.shape[1]  # = m + 1
+    n2 = b2.shape[1]  # = m − 1
     den1 = knots[3:3 + m] - knots[0:m]
     den2 = knots[4:4 + m] - knots[1:1 + m]
     a1 = np.where(den1 > 0, 3.0 / np.where(den1 > 0, den1, 1.0), 0.0)
     a2 = np.where(den2 > 0, 3.0 / np.where(den2 > 0, den2, 1.0), 0.0)
-    # column j of the result = a1[j]·b2[:, j] − a2[j]·b2[:, j+1]
-    t1 = sp.diags(a1, 0, shape=(n2, m))
-    t2 = sp.diags(-a2, -1, shape=(n2, m))
+    # column j of the result = a1[j]·b2[:, j−1] − a2[j]·b2[:, j]
+    t1 = sp.diags(a1[1:], 1, shape=(n2, m))
+    t2 = sp.diags(-a2[:n2], 0, shape=(n2, m))
     return (b2 @ (t1 + t2)).tocsr()
 
 
