@@ -138,6 +138,10 @@ def evaluate(results: dict[str, dict], truths: dict[str, dict], tol: dict) -> di
         fns = r.get("natural_frequencies") or []
         errs["fn"] = _rel(fns[0] if fns else None, tr["natural_frequency_hz"])
         ok["fn"] = errs["fn"] <= tol["fn"]
+        if tr.get("pitch") is not None and model_ok:
+            # the overrun clutch's kind: a sprag (p = 0) or the paper's memory (p = ∞)
+            fp = (par.get("pitch") or {}).get("value")
+            ok["pitch"] = fp is not None and float(fp) == float(tr["pitch"])
         rows.append({
             "case": name, "format": tr["format"], "duration_s": tr["duration_s"],
             "true_model": true_model, "variant": tr["variant"], "in_model": tr["in_model"],

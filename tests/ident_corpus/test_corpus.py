@@ -131,6 +131,7 @@ ACHIEVED = {
     "backlash": 5, "freeplay": 2, "slip_torque": 2, "k1": 5,   # of 5, 2, 3, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
     "fn": 32,                     # within 1 %, of 36
+    "pitch": 8,                   # sprag or memory right, of the 8 right-model overrun cases
     "coverage": 136,              # of 162 nominal 95 % intervals
 }
 SLACK = 1
@@ -147,6 +148,14 @@ def test_model_selection(evaluation):
              for r in evaluation["rows"] if not r["model_ok"]]
     assert s["model_right"] >= ACHIEVED["model_right"] - SLACK, (
         f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong))
+
+
+def test_clutch_pitch(evaluation):
+    # every overrun case whose model is right also gets the clutch's kind right (p = 0 for a
+    # sprag, ∞ for the paper's memory): nothing here may slip
+    rows = [r for r in evaluation["rows"] if "pitch" in r["ok"]]
+    bad = [r["case"] for r in rows if not r["ok"]["pitch"]]
+    assert len(rows) >= ACHIEVED["pitch"] - SLACK and not bad, (len(rows), bad)
 
 
 @pytest.mark.parametrize("name", ["k", "c", "backlash", "freeplay", "slip_torque", "k1", "I1",
