@@ -547,10 +547,15 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
             rec = _orthogonal_scale_basis(rec, drift_tau)
         if cache is not None:
             cache[rkey] = rec
-    sigma = noise_scale(rec.torque)
-    span = float(np.ptp(rec.torque))
-    sigma = max(sigma, 1e-6 * span, 1e-12)
-    _check_signals(rec, sigma, name)
+    skey = ("sigma",) + rkey[1:]
+    sigma = cache.get(skey) if cache is not None else None
+    if sigma is None:
+        sigma = noise_scale(rec.torque)
+        span = float(np.ptp(rec.torque))
+        sigma = max(sigma, 1e-6 * span, 1e-12)
+        _check_signals(rec, sigma, name)
+        if cache is not None:
+            cache[skey] = sigma
     pitches: list[float] = [math.inf]
     if model in OVERRUN_MODELS:
         if pitch is not None:

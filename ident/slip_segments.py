@@ -83,11 +83,16 @@ def plateau_level(torque: np.ndarray, sigma: float) -> float:
     is broad and lumpy, but not several times denser than its own neighbourhood).
     """
     a = np.abs(torque)
-    top = a[a >= np.percentile(a, 50.0)]
-    lo, hi = float(top.min()), float(top.max())
-    w = max(sigma, (hi - lo) / 2000.0, 1e-12)
+    half = float(np.percentile(a, 50.0))
+    top = a[a >= half]
+    hi = float(top.max())
+    w = max(sigma, (hi - half) / 2000.0, 1e-12)
+    # the histogram starts 26 bins below the median, so that the baseline of the lowest
+    # searched bins sees the real density there (zeros would make the median's own
+    # neighbourhood look like a spike); above the maximum the density is truly zero
+    lo = max(half - 26.0 * w, float(a.min()))
     nb = max(int(np.ceil((hi - lo) / w)), 1)
-    h, edges = np.histogram(top, bins=nb, range=(lo, lo + nb * w))
+    h, edges = np.histogram(a[a >= lo], bins=nb, range=(lo, lo + nb * w))
     hs = np.convolve(h, np.ones(3) / 3.0, mode="same")
     pad = np.concatenate((np.zeros(25), hs, np.zeros(25)))
     base = np.empty(nb)
@@ -97,7 +102,9 @@ def plateau_level(torque: np.ndarray, sigma: float) -> float:
     # relative height: the bulk of a random-load record is lumpy on the noise scale, but
     # a plateau stands several times above its neighbourhood
     floor = max(5.0, 0.05 * float(np.median(hs)))
-    i = int(np.argmax(hs / np.maximum(base, floor)))
+    ratio = hs / np.maximum(base, floor)
+    ratio[edges[1:] <= half] = -np.inf  # only the upper half of |T| is searched
+    i = int(np.argmax(ratio))
     centre = 0.5 * (edges[i] + edges[i + 1])
     near = top[np.abs(top - centre) < 4.0 * sigma + w]
     return float(np.median(near)) if near.size else centre

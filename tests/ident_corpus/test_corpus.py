@@ -126,13 +126,13 @@ def test_recording_ingests(corpus_dir, truths, name):
 # (each count may fall by at most one case: a borderline case can flip with the CPU's
 # floating point). The issue stays open until the targets hold; raise these as it improves.
 ACHIEVED = {
-    "model_right": 33,            # of 36
-    "k": 28, "c": 31,             # within 1 % / 5 %, of the 33 right-model cases
-    "backlash": 5, "freeplay": 2, "slip_torque": 2, "k1": 5,   # of 5, 2, 3, 5
+    "model_right": 34,            # of 36
+    "k": 29, "c": 31,             # within 1 % / 5 %, of the 34 right-model cases
+    "backlash": 5, "freeplay": 2, "slip_torque": 4, "k1": 5,   # of 5, 2, 4, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
-    "fn": 32,                     # within 1 %, of 36
+    "fn": 33,                     # within 1 %, of 36
     "pitch": 8,                   # sprag or memory right, of the 8 right-model overrun cases
-    "coverage": 136,              # of 162 nominal 95 % intervals
+    "coverage": 137,              # of 162 nominal 95 % intervals
 }
 SLACK = 1
 
