@@ -23,10 +23,12 @@ Strategy (see also :mod:`ident.segments` and :mod:`ident.output_error`):
    threshold, each grid value with a short least-squares fit of the other parameters on the
    first ≤ 10 s, the best grid value seeding
 4. **the polish**: bounded Levenberg-Marquardt on the normal equations (:mod:`ident.lm`)
-   on the whole record, with the structured finite-difference Jacobian.
+   on the whole record, with the structured finite-difference Jacobian (physical columns
+   dense, nuisance columns compact) and the step by the Schur complement over the
+   per-segment nuisance blocks: memory and time linear in the number of segments.
 5. **Uncertainty**: covariance (J^T·J)^-1·χ²/(n − p) from the Jacobian at the solution,
    standard errors and 95% intervals (±1.96σ) of the physical parameters, marginalised over
-   the nuisances.
+   the nuisances (the inverse of the Schur complement, never the dense inverse).
 
 ``method`` other than ``"least_squares"`` hands the same residual (nuisances included as
 lmfit parameters ``twist0_segNN``, ``speed_out0_segNN``) to :func:`lmfit.minimize` with that
@@ -45,7 +47,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 
-from ident.lm import levenberg_marquardt
+from ident.lm import BlockJacobian, NormalEquations, covariance_blocks, levenberg_marquardt
 from ident.output_error import (
     COL_ENGAGED,
     COL_MODE,
@@ -266,7 +268,8 @@ class _Solver:
         self._x, self._r = x.copy(), r.copy()
         return r
 
-    def jac(self, x: np.ndarray) -> np.ndarray:
+    def jac(self, x: np.ndarray) -> BlockJacobian:
+        """Jacobian at x in block form (globals dense, nuisances compact)."""
         g, y0 = self.unpack(x)
         r0 = self._r if (self._x is not None and np.array_equal(x, self._x)) else None
         steps = np.array([FD_STEP * max(abs(g[j]), self.scale[j]) for j in self.vidx])
@@ -275,18 +278,31 @@ class _Solver:
             return self._plain_jac(x, r0)
         return self.prob.jacobian(g, y0, self.vidx, self.vary_y0, steps, upper, r0)
 
-    def _plain_jac(self, x: np.ndarray, r0: np.ndarray | None) -> np.ndarray:
+    def _plain_jac(self, x: np.ndarray, r0: np.ndarray | None) -> BlockJacobian:
+        """Forward differences one variable at a time (the path with ``expr`` constraints,
+        where a constrained parameter moves with its sources): one simulation per variable,
+        nuisances included, stored in the same block form (a nuisance's column is kept on
+        its own segment's rows only)."""
         if r0 is None:
             r0 = self.fun(x)
         nv = len(self.vary)
-        jac = np.empty((r0.size, x.size))
+        n_nu = self.n_nu if self.vary_y0 else 0
+        jg = np.empty((r0.size, nv))
+        jn = np.zeros((r0.size, n_nu))
         for i in range(x.size):
             xp = x.copy()
             hs = FD_STEP * max(abs(x[i]), self.scale[self.vidx[i]] if i < nv else 1e-3)
             xp[i] += hs
-            jac[:, i] = (self.fun(xp) - r0) / hs
+            diff = (self.fun(xp) - r0) / hs
+            if i < nv:
+                jg[:, i] = diff
+            else:
+                seg, m = divmod(i - nv, n_nu)
+                rows = self.prob.rows_of([seg])
+                jn[rows, m] = diff[rows]
         self.fun(x)
-        return jac
+        return BlockJacobian(glob=jg, nuis=jn, row_segment=self.prob.row_segment,
+                             n_seg=self.n_seg if self.vary_y0 else 0)
 
     scale: np.ndarray = np.ones(len(GLOBALS))
 
@@ -307,32 +323,40 @@ class _Solver:
                                    typical=np.array(typ), max_nfev=max_nfev)
 
 
-def _covariance(jac: np.ndarray, chisqr: float, n_data: int,
-                n_phys: int) -> tuple[np.ndarray | None, str]:
-    """(JᵀJ)⁻¹·χ²/(n − p), after dropping nuisance columns without influence (a segment's
-    initial twist while its clutch overruns the whole segment): those get zero variance;
-    a rank-deficient physical block is reported."""
-    norms = np.linalg.norm(jac, axis=0)
-    keep = np.ones(jac.shape[1], dtype=bool)
-    ref = float(np.max(norms[:n_phys])) if n_phys else float(np.max(norms))
-    keep[n_phys:] = norms[n_phys:] > 1e-9 * max(ref, 1e-300)
-    jk = jac[:, keep]
-    p = jk.shape[1]
+def _covariance(jac: BlockJacobian, chisqr: float, n_data: int,
+                ) -> tuple[tuple[np.ndarray, np.ndarray] | None, str]:
+    """Covariance (JᵀJ)⁻¹·χ²/(n − p) in blocks, without the dense (n_g + S·n_ν)² matrix.
+
+    Nuisances without influence (a segment's initial twist while its clutch overruns the
+    whole segment) are dropped first and get zero variance; a rank-deficient system is
+    reported. Returns ``(cov_g, var_nu)`` — the covariance of the physical parameters
+    marginalised over the nuisances (the inverse of the Schur complement,
+    :func:`ident.lm.covariance_blocks`) and the nuisance variances (segments × kinds) — or
+    None and the reason.
+    """
+    ne = NormalEquations.from_jacobian(jac)
+    dg = np.diag(ne.agg)
+    dn = np.einsum("smm->sm", ne.ann)
+    norms_g, norms_n = np.sqrt(dg), np.sqrt(dn)
+    ref = float(np.max(norms_g)) if norms_g.size else float(np.max(norms_n, initial=0.0))
+    keep = norms_n > 1e-9 * max(ref, 1e-300)
+    p = dg.size + int(np.count_nonzero(keep))
     if n_data <= p:
         return None, "fewer residuals than parameters"
-    a = jk.T @ jk
-    d = np.sqrt(np.diag(a))
-    if np.any(d[:n_phys] == 0):
+    if np.any(dg == 0):
         return None, "a physical parameter does not affect the residuals (not identifiable)"
-    d[d == 0] = 1.0
-    an = a / np.outer(d, d)
-    w, v = np.linalg.eigh(an)
-    if w[0] <= 1e-13 * w[-1]:
+    # dropped nuisances: their rows and columns replaced by the identity
+    mk = keep.astype(float)
+    ne.agn = ne.agn * mk[:, None, :]
+    ne.ann = ne.ann * mk[:, :, None] * mk[:, None, :]
+    idx = np.arange(mk.shape[1])
+    ne.ann[:, idx, idx] += 1.0 - mk
+    blocks = covariance_blocks(ne)
+    if blocks is None:
         return None, "the Jacobian is rank deficient (a parameter is not identifiable)"
-    ck = (v / w) @ v.T / np.outer(d, d) * (chisqr / (n_data - p))
-    cov = np.zeros((jac.shape[1], jac.shape[1]))
-    cov[np.ix_(keep, keep)] = ck
-    return cov, ""
+    cov_g, var_nu = blocks
+    f = chisqr / (n_data - p)
+    return (cov_g * f, np.where(keep, var_nu * f, 0.0)), ""
 
 
 # -- public API -------------------------------------------------------------------------------
@@ -543,13 +567,14 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
     jac = res.jac
     n_ok = int(sum(np.count_nonzero(w) for w in prob.weight.values()))
     chisqr = float(r @ r)
-    cov, cov_msg = _covariance(np.asarray(jac), chisqr, n_ok, len(sol.vary))
+    assert isinstance(jac, BlockJacobian)
+    cov, cov_msg = _covariance(jac, chisqr, n_ok)
     nv = len(sol.vary)
     messages = [str(res.message)]
     success = bool(res.status > 0)
     if not success:
         messages.insert(0, f"not converged within {max_nfev} evaluations")
-    out = _finish(prob, pars, phys, sol, g, y0, r, cov, nv, model, extra)
+    out = _finish(prob, pars, phys, sol, g, y0, r, cov, model, extra)
     if cov is None:
         success = False
         messages.insert(0, f"no covariance: {cov_msg}")
@@ -571,16 +596,20 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
 
 
 def _finish(prob: OutputErrorProblem, pars: lmfit.Parameters, phys: list[str], sol: _Solver,
-            g: np.ndarray, y0: np.ndarray, r: np.ndarray, cov: np.ndarray | None, nv: int,
-            model: str, extra: dict[str, Any]) -> np.ndarray | None:
-    """Write values, stderr and intervals; segment and event statistics into ``extra``."""
+            g: np.ndarray, y0: np.ndarray, r: np.ndarray,
+            cov: tuple[np.ndarray, np.ndarray] | None, model: str, extra: dict[str, Any],
+            ) -> np.ndarray | None:
+    """Write values, stderr and intervals; segment and event statistics into ``extra``.
+
+    ``cov`` is :func:`_covariance`'s (physical covariance, nuisance variances); returns the
+    physical covariance."""
     for n in phys:
         pars[n].value = float(g[IDX[n]])
         pars[n].stderr = None
     ci: dict[str, tuple[float, float]] = {}
     if cov is not None:
         for i, n in enumerate(sol.vary):
-            se = float(math.sqrt(max(cov[i, i], 0.0)))
+            se = float(math.sqrt(max(cov[0][i, i], 0.0)))
             pars[n].stderr = se
             ci[n] = (pars[n].value - 1.96 * se, pars[n].value + 1.96 * se)
     extra["ci95"] = ci
@@ -591,8 +620,7 @@ def _finish(prob: OutputErrorProblem, pars: lmfit.Parameters, phys: list[str], s
         e: dict[str, Any] = {"start_s": float(t[s.start]), "end_s": float(t[s.stop - 1])}
         for m, name in enumerate(nn):
             e[name] = float(y0[i, m])
-            k = nv + i * len(nn) + m
-            e[name + "_stderr"] = (float(math.sqrt(max(cov[k, k], 0.0)))
+            e[name + "_stderr"] = (float(math.sqrt(max(cov[1][i, m], 0.0)))
                                    if cov is not None and sol.vary_y0 else None)
         segs.append(e)
     extra["segments"] = segs
@@ -618,7 +646,7 @@ def _finish(prob: OutputErrorProblem, pars: lmfit.Parameters, phys: list[str], s
     extra["events"] = ev
     if cov is None:
         return None
-    return cov[:nv, :nv].copy()
+    return cov[0].copy()
 
 
 def _sanity(pars: lmfit.Parameters, sol: _Solver, model: str,

@@ -7,8 +7,10 @@ values into the kernel's arrays in place (inertias and the shaft parameter row),
 segment through :func:`sim.simulate.run_kernel` into one preallocated output buffer and
 returns the noise-scaled residuals. :meth:`OutputErrorProblem.jacobian` is a forward
 finite-difference Jacobian that exploits the structure of multiple shooting: each
-segment's initial twist moves only that segment's rows, so all of them are perturbed in a
-single simulation (one evaluation per physical parameter plus one for all nuisances).
+segment's initial state moves only that segment's rows, so one nuisance kind is perturbed in
+all segments in a single simulation (one evaluation per physical parameter plus one per
+nuisance kind), and the nuisance columns are stored compactly
+(:class:`ident.lm.BlockJacobian`).
 
 Inputs and outputs (the two-inertia chain: inertia 0 the tractor side, 1 the machine side):
 
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ident.lm import BlockJacobian
 from ident.segments import Segment, smooth
 from sim import kernel as kn
 from sim.driveline import two_inertia
@@ -43,6 +46,11 @@ STEP_LIMIT = 0.1
 #: at most this many steps per sample (an optimiser trial with a tiny slip-clutch damping
 #: would otherwise ask for millions; RK4 stays stable up to |λ|·h ≈ 2.8)
 MAX_DECIM = 32
+#: a segment's nuisance column whose norm is below this fraction of the largest of its kind
+#: is taken as zero: the state has no influence there (a clutch overrunning the whole
+#: segment) and the difference quotient is rounding noise, whose Gauss-Newton step would be
+#: huge and meaningless
+NUISANCE_FLOOR = 1e-6
 
 # kernel output columns of a two-inertia chain (sim.simulate.columns)
 COL_W1, COL_W2, COL_T, COL_Y, COL_S, COL_OFF, COL_MODE, COL_ENGAGED = 2, 3, 4, 5, 6, 7, 8, 9
@@ -156,6 +164,12 @@ class OutputErrorProblem:
         self.states = [State(np.zeros(self.cm.n_state), np.zeros(1), np.zeros(1))
                        for _ in self.segments]
         self.n_res = n * len(self.outputs)
+        #: segment index of each residual row (rows outside every segment, if any, are
+        #: counted to segment 0: their residual does not depend on any nuisance)
+        seg_of = np.zeros(n, dtype=int)
+        for i, seg in enumerate(self.segments):
+            seg_of[seg.start:seg.stop] = i
+        self.row_segment = np.tile(seg_of, len(self.outputs))
         self.nfev = 0
 
     # -- parameters -------------------------------------------------------------------------
@@ -266,38 +280,42 @@ class OutputErrorProblem:
     # -- Jacobian ----------------------------------------------------------------------------
     def jacobian(self, g: np.ndarray, nu: np.ndarray, vary_g: Sequence[int], vary_nu: bool,
                  steps: np.ndarray, upper: np.ndarray, r0: np.ndarray | None = None,
-                 ) -> np.ndarray:
-        """Forward-difference Jacobian of the residuals: columns ``vary_g``, then the
-        nuisances segment by segment (``nu.ravel()`` order).
+                 ) -> BlockJacobian:
+        """Forward-difference Jacobian of the residuals in block form.
 
-        ``steps`` holds the absolute step of each varied global (same order), ``upper`` its
-        upper bound (a step that would cross it is taken backwards). One nuisance kind is
-        perturbed in all segments at once (each moves only its own segment's rows).
+        Columns: the globals ``vary_g`` (dense, in that order), then, when ``vary_nu``, the
+        nuisances compact (:class:`ident.lm.BlockJacobian`: column m of ``nuis`` holds each
+        row's derivative with respect to nuisance m of its own segment, variable order
+        ``nu.ravel()``). ``steps`` holds the absolute step of each varied global (same
+        order), ``upper`` its upper bound (a step that would cross it is taken backwards).
+        One nuisance kind is perturbed in all segments at once (each moves only its own
+        segment's rows); a column below :data:`NUISANCE_FLOOR` of its kind's largest is
+        set to zero.
         """
         decim = self.decimation(g)
         if r0 is None:
             r0 = self.residual(g, nu, decim)
-        n_seg, n_nu = nu.shape
-        jac = np.zeros((self.n_res, len(vary_g) + (n_seg * n_nu if vary_nu else 0)))
+        n_nu = nu.shape[1] if vary_nu else 0
+        jg = np.empty((self.n_res, len(vary_g)))
+        jn = np.empty((self.n_res, n_nu))
         r1 = np.empty(self.n_res)
         for col, (j, hstep) in enumerate(zip(vary_g, steps, strict=True)):
             gp = g.copy()
             hs = hstep if g[j] + hstep <= upper[col] else -hstep
             gp[j] += hs
             self.residual_from(self.simulate(gp, nu, decim), r1)
-            jac[:, col] = (r1 - r0) / hs
-        if vary_nu:
-            base = len(vary_g)
-            for m in range(n_nu):
-                d = np.maximum(1e-7, 1e-4 * np.abs(nu[:, m])) + (1e-6 if m == 0 else 1e-5)
-                nup = nu.copy()
-                nup[:, m] += d
-                self.residual_from(self.simulate(g, nup, decim), r1)
-                diff = r1 - r0
-                for i, seg in enumerate(self.segments):
-                    for k in range(len(self.outputs)):
-                        sl = slice(k * self.n + seg.start, k * self.n + seg.stop)
-                        jac[sl, base + i * n_nu + m] = diff[sl] / d[i]
+            jg[:, col] = (r1 - r0) / hs
+        for m in range(n_nu):
+            d = np.maximum(1e-7, 1e-4 * np.abs(nu[:, m])) + (1e-6 if m == 0 else 1e-5)
+            nup = nu.copy()
+            nup[:, m] += d
+            self.residual_from(self.simulate(g, nup, decim), r1)
+            jn[:, m] = (r1 - r0) / d[self.row_segment]
+            norm2 = np.bincount(self.row_segment, weights=jn[:, m] ** 2,
+                                minlength=len(self.segments))
+            dead = norm2 <= NUISANCE_FLOOR**2 * float(np.max(norm2))
+            jn[dead[self.row_segment], m] = 0.0
         # leave the buffer at the base point
         self.simulate(g, nu, decim)
-        return jac
+        return BlockJacobian(glob=jg, nuis=jn, row_segment=self.row_segment,
+                             n_seg=len(self.segments) if vary_nu else 0)
