@@ -670,7 +670,9 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         for i in range(rec.n_segments):  # solved inside the residual (variable projection)
             p["twist_offset" if i == 0 else f"twist_offset_{i}"].vary = False
         extra.update(slip_events=slip.n_events, slip_share=float(slip.slipping.mean()),
-                     slip_intervals=slip.events, slipping=slip.slipping)
+                     slip_intervals=slip.events, slipping=slip.slipping,
+                     slip_directions=sorted({int(slip.sign[a]) for a in slip.onsets
+                                             if slip.sign[a] != 0}))
         if slip.n_events == 0:
             unident["slip_torque"] = (
                 "unidentifiable: the torque never sits on a plateau while the twist runs on, "

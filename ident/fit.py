@@ -412,6 +412,12 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         res.data_estimate.setdefault("inertia_regression",
                                      {"I1": inert[0].to_dict(), "I2": inert[1].to_dict()})
     res.reliable, res.warnings = reliability(res, out)
+    if best == "slip" and len(out.extra.get("slip_directions", [])) == 1:
+        notes.append(
+            "the clutch slipped in one direction only: the slip (and breakaway) torque is "
+            "measured against the torque transducer's zero, and this record cannot separate "
+            "it from a zero offset (a clutch slipping both ways would); its interval holds "
+            "for a transducer zeroed before the run")
     if torque_calibration > 0:
         _add_calibration(res, torque_calibration)
         notes.append(f"intervals of the torque-derived parameters include a torque "

@@ -55,6 +55,7 @@ def fit_case(corpus: str, case_name: str) -> dict:
     out.update({
         "model": res.model, "success": bool(res.success), "reliable": bool(res.reliable),
         "warnings": [str(w) for w in res.warnings], "message": str(res.message),
+        "notes": [str(n) for n in res.notes],
         "parameters": {k: {"value": float(v.value),
                            "ci95": list(map(float, v.ci95)) if v.ci95 else None,
                            "vary": bool(v.vary)} for k, v in res.parameters.items()},

@@ -150,6 +150,19 @@ def test_model_selection(evaluation):
         f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong))
 
 
+def test_one_sided_slip_says_the_zero_is_not_separable(fits, truths):
+    # every corpus slip clutch slips in the load's direction only (the torque never
+    # reverses): the slip torque then carries the transducer's zero offset, and says so
+    cases = [n for n, t in truths.items() if t["model"] == "slip" and fits[n].get("model")
+             == "slip"]
+    assert cases
+    for n in cases:
+        assert any("one direction only" in x for x in fits[n]["notes"]), (n, fits[n]["notes"])
+    for n in truths:
+        if fits[n].get("model") != "slip":
+            assert not any("one direction only" in x for x in fits[n].get("notes", [])), n
+
+
 def test_clutch_pitch(evaluation):
     # every overrun case whose model is right also gets the clutch's kind right (p = 0 for a
     # sprag, ∞ for the paper's memory): nothing here may slip
