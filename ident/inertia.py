@@ -45,6 +45,8 @@ MAX_SKEW_S = 0.025
 SKEW_STEP_S = 0.00025
 #: samples used by the regressions (evenly spaced: the integrals are smooth)
 MAX_SAMPLES = 60_000
+#: window samples above which the skew search brackets its minimum on every 4th sample
+COARSE_SAMPLES = 10_000
 
 
 @dataclass
@@ -170,13 +172,14 @@ def _regress(y: np.ndarray, xs: list[np.ndarray], lab: np.ndarray, n_windows: in
     return beta, cov, (1.0 - rss / den) if den > 0 else np.nan, rss
 
 
-def _skew_search(cost: Any) -> tuple[float, float]:
+def _skew_search(cost: Any, coarse_cost: Any = None) -> tuple[float, float]:
     """Minimise ``cost(d)`` over the skew grid; parabolic refinement; (d, curvature-based
-    half-width of a unit cost increase)."""
+    half-width of a unit cost increase). ``coarse_cost`` (default ``cost``), a cheaper
+    cost with the same minimum, brackets it on the coarse pass."""
     grid = np.arange(-MAX_SKEW_S, MAX_SKEW_S + 0.5 * SKEW_STEP_S, SKEW_STEP_S)
     # coarse pass every 4th point, then the fine grid around the best
     coarse = grid[::4]
-    cc = np.array([cost(d) for d in coarse])
+    cc = np.array([(coarse_cost or cost)(d) for d in coarse])
     if not np.isfinite(cc).any():
         return 0.0, math.nan  # a degenerate regression (constant signals): no skew
     j = int(np.nanargmin(cc))
@@ -280,7 +283,16 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
 
         d_est, curv = 0.0, math.nan
         if skew:
-            d_est, curv = _skew_search(lambda d: fit_at(d)[3])
+            coarse = None
+            if win.idx.size > 4 * COARSE_SAMPLES:
+                # the coarse pass only brackets the minimum: every 4th window sample does
+                cw = _Windows(runs, w, 4 * step, margin=margin, w_min=w_min)
+                if cw.n_windows == win.n_windows:
+                    cy = cw.detrend(om)
+                    cth = cw.detrend(theta) if governed else None
+                    coarse = lambda d, cw=cw, cy=cy, cth=cth, ig=integ: fit_at(  # noqa: E731
+                        d, False, cw, ig, cth, cy)[3]
+            d_est, curv = _skew_search(lambda d: fit_at(d)[3], coarse)
         beta, cov, r2, rss = fit_at(d_est, True)
         nres = win.idx.size
         s2 = rss / max(nres - len(beta), 1)
