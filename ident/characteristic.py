@@ -425,9 +425,10 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
 
 
 def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter: int = 3,
-                  project: Any = None, covariance: bool = True
+                  project: Any = None, covariance: bool = True, keep_jacobian: bool = False
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
-    """Gauss-Newton steps on all samples (bounded, step halving), covariance at the end."""
+    """Gauss-Newton steps on all samples (bounded, step halving), covariance at the end
+    (``keep_jacobian``: the final, projected Jacobian in ``info["jacobian"]``)."""
     v = p.valuesdict()
     r = prob.residual(v).copy()
     cost = float(r @ r)
@@ -469,6 +470,8 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
         jac = project(jac)
     cov, cinfo = _covariance(jac, r, prob.tq.size, names, prob.prior)
     info.update(cinfo)
+    if keep_jacobian:
+        info["jacobian"] = jac
     if cov is not None:
         for j, nm in enumerate(names):
             out[nm].stderr = float(np.sqrt(cov[j, j]))
@@ -481,7 +484,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                        global_stage: bool = True, name: str = "signal table",
                        pitch: float | None = None,
                        drift_tau: float | None = DEFAULT_TAU,
-                       cache: dict[Any, Any] | None = None) -> EstimatorOutput:
+                       cache: dict[Any, Any] | None = None,
+                       skew_se: tuple[float, float] | None = None) -> EstimatorOutput:
     """Fit a candidate model's torque law to the measured torque, twist and twist rate.
 
     Parameters
@@ -520,6 +524,11 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     cache : dict, optional
         Shared between the candidates of one record (:func:`ident.fit`): the reconstructed
         twist and the spline basis are built once. The table must not change in between.
+    skew_se : (float, float), optional
+        Standard errors of the speed channels' alignment against the torque (``speed_in``,
+        ``speed_out``), s, from the skew estimate (:mod:`ident.inertia`). A residual skew
+        shifts the twist against the torque and reads as damping; its uncertainty is
+        propagated into the covariance (linearised, with the drift spline projected out).
 
     Returns
     -------
@@ -571,8 +580,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                 # twin (the fit is the overrun candidate's, shifted): only the sprag can
                 # separate them, so only the sprag is fitted
                 pitches = [0.0]
-    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau, cache)
-            for pp in pitches]
+    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau, cache,
+                     skew_se) for pp in pitches]
     out = min(outs, key=lambda o: o.bic)
     if len(outs) > 1:
         out.extra["pitch_candidates"] = [
@@ -584,8 +593,8 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
 
 def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
-             drift_tau: float | None = None, cache: dict[Any, Any] | None = None
-             ) -> EstimatorOutput:
+             drift_tau: float | None = None, cache: dict[Any, Any] | None = None,
+             skew_se: tuple[float, float] | None = None) -> EstimatorOutput:
     """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
     span = float(np.ptp(rec.torque))
     p = default_parameters(model, rec.n_segments, rec.source == "angles",
@@ -788,7 +797,8 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     if drift:
         assert drift_tau is not None
         p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache,
-                                     rec.segments, warm)
+                                     rec.segments, warm,
+                                     _skew_columns(rec, full.idx, skew_se))
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
@@ -884,11 +894,13 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
                   gn: dict[str, Any], extra: dict[str, Any],
                   cache: dict[Any, Any] | None = None,
                   spans: list[tuple[float, float]] | None = None,
-                  warm: np.ndarray | None = None
+                  warm: np.ndarray | None = None,
+                  skew: list[tuple[float, np.ndarray, np.ndarray]] | None = None
                   ) -> tuple[lmfit.Parameters, np.ndarray | None, dict[str, Any]]:
     """Alternate the twist-offset spline (:mod:`ident.drift`) and Gauss-Newton steps of the
     law parameters; the covariance at the end has the spline's column space projected out
-    of the parameter Jacobian (the joint fit's covariance)."""
+    of the parameter Jacobian (the joint fit's covariance), and the alignment uncertainty
+    of the speed channels added (``skew``: :func:`_skew_columns`)."""
     from ident.drift import DriftSpline, project_out, solve_correction
 
     key = ("spline", full.t.size, float(full.t[0]), float(full.t[-1]), tau)
@@ -945,10 +957,17 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
     if cache is not None and full.model == "linear":
         cache[("linear_spline", tau)] = coef.copy()
     # the covariance at the solution, with the spline's columns projected out
-    design = spl.design(*(g / full.sigma for g in _gains(full, p.valuesdict())))
+    gains = _gains(full, p.valuesdict())
+    design = spl.design(*(g / full.sigma for g in gains))
     p, covar, gn = _gauss_newton(
         full, p, var_names, n_iter=1,
-        project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out))
+        project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out),
+        keep_jacobian=bool(skew))
+    jac = gn.pop("jacobian", None)
+    if skew and covar is not None and jac is not None:
+        covar = _add_skew_uncertainty(p, var_names, covar, jac[:n], gains, full.sigma, skew,
+                                      lambda r, d=design: project_out(r, d, spl.penalty),
+                                      extra)
     # the spline's constant and linear parts are the offsets' and the drift's: those are
     # no longer separately determined (their values only place the spline)
     for name in p:
@@ -960,6 +979,56 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
                              "peak_rad": float(np.max(np.abs(corr)))}
     extra["twist_correction"] = corr
     return p, covar, gn
+
+
+def _skew_columns(rec: TwistRecord, idx: np.ndarray | None,
+                  skew_se: tuple[float, float] | None
+                  ) -> list[tuple[float, np.ndarray, np.ndarray]] | None:
+    """``(SE s, ∂y/∂d rad/s, ∂ẏ/∂d rad/s²)`` of each speed channel's alignment d, on the
+    samples ``idx``: shifting ω_in by d moves the twist by ω_in − ω̄_in and its rate by
+    ω̇_in (ω_out: the opposite signs); the constant parts go to the offsets and the spline.
+    ``None`` without speeds, without a skew estimate or without finite errors."""
+    if (skew_se is None or rec.source != "speeds" or rec.scale_rate is None
+            or not any(np.isfinite(v) and v > 0 for v in skew_se)):
+        return None
+    sl = slice(None) if idx is None else idx
+    seg = rec.segment
+    cnt = np.maximum(np.bincount(seg), 1)
+    w_in = rec.scale_rate  # ω_in − ω̄_in per segment
+    yd = rec.twist_rate - (np.bincount(seg, rec.twist_rate) / cnt)[seg]
+    w_out = w_in - yd  # ω_out − ω̄_out
+    out = []
+    for se, w, sign in ((skew_se[0], w_in, 1.0), (skew_se[1], w_out, -1.0)):
+        if not (np.isfinite(se) and se > 0):
+            continue
+        wd = np.gradient(w, rec.time)
+        out.append((float(se), np.ascontiguousarray(sign * w[sl]),
+                    np.ascontiguousarray(sign * wd[sl])))
+    return out or None
+
+
+def _add_skew_uncertainty(p: lmfit.Parameters, names: list[str], covar: np.ndarray,
+                          jac: np.ndarray, gains: tuple[np.ndarray, np.ndarray],
+                          sigma: float, skew: list[tuple[float, np.ndarray, np.ndarray]],
+                          project: Any, extra: dict[str, Any]) -> np.ndarray:
+    """The covariance plus the speed channels' alignment uncertainty, linearised:
+    ``S·diag(se²)·Sᵀ`` with ``S = −(JᵀJ)⁻¹JᵀR`` the parameters' sensitivity to each skew
+    (``R`` the residual's derivative, ``−(∂T̂/∂y·∂y/∂d + ∂T̂/∂ẏ·∂ẏ/∂d)/σ``, with the spline
+    projected out like ``J``). The stderr of the parameters is updated."""
+    gy, gd = gains
+    rcols = np.column_stack([-(gy * dy + gd * dyd) / sigma for _, dy, dyd in skew])
+    rcols = np.asarray(project(rcols))
+    sens, *_ = np.linalg.lstsq(jac, rcols, rcond=None)
+    var = np.array([se for se, _, _ in skew]) ** 2
+    add = (sens * var) @ sens.T
+    out = covar + add
+    contrib = {}
+    for j, nm in enumerate(names):
+        if p[nm].stderr is not None and np.isfinite(out[j, j]) and out[j, j] > 0:
+            p[nm].stderr = float(np.sqrt(out[j, j]))
+            contrib[nm] = float(np.sqrt(max(add[j, j], 0.0)))
+    extra["skew_uncertainty"] = contrib
+    return out
 
 
 def _project_rows(jac: np.ndarray, design: Any, penalty: Any, project_out: Any) -> np.ndarray:

@@ -143,12 +143,14 @@ def _states(out: EstimatorOutput) -> tuple[EventStats | None, EventStats | None]
 def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline | None,
          params: lmfit.Parameters | None, method: str,
          start: Mapping[str, float] | None, drift_tau: float | None = DEFAULT_TAU,
-         cache: dict[Any, Any] | None = None) -> EstimatorOutput:
+         cache: dict[Any, Any] | None = None,
+         skew_se: tuple[float, float] | None = None) -> EstimatorOutput:
     if estimator == "characteristic":
         from ident.characteristic import fit_characteristic
 
         return fit_characteristic(table, model, params=params, method=method,
-                                  nan_policy="omit", drift_tau=drift_tau, cache=cache)
+                                  nan_policy="omit", drift_tau=drift_tau, cache=cache,
+                                  skew_se=skew_se)
     from ident.dynamic import fit_dynamic
 
     return fit_dynamic(table, model, driveline=driveline, params=params, method=method,
@@ -297,6 +299,9 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         raise IdentificationError(f"drift_tau must be 'auto', a number of seconds or None, "
                                   f"found {drift_tau!r}")
     t_inertia = time.perf_counter() - t_in
+    # the alignment's uncertainty (estimated or not, a residual skew reads as damping)
+    skew_se = ((inert[0].skew_stderr_s, inert[1].skew_stderr_s)
+               if inert is not None and skew else None)
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}
@@ -305,7 +310,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
 
     def one(m: str) -> EstimatorOutput | IdentificationError:
         try:
-            o = _run(first, table, m, driveline, params, method, None, drift_tau, cache)
+            o = _run(first, table, m, driveline, params, method, None, drift_tau, cache,
+                     skew_se)
             tries = 0
             while _evaluation_limit(o) and tries < REFITS and first == "characteristic":
                 # a candidate that ran out of evaluations has not lost: refit it from its
@@ -319,7 +325,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                 if params is not None:
                     for name, q in params.items():
                         start[name] = q
-                o2 = _run(first, table, m, driveline, start, method, None, drift_tau, cache)
+                o2 = _run(first, table, m, driveline, start, method, None, drift_tau, cache,
+                          skew_se)
                 o2.extra["refits"] = tries
                 o = o2 if (o2.success or o2.bic < o.bic) else o
             return o
@@ -367,7 +374,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         try:
             with threadpool_limits(1):
                 o2 = _run(first, table, "hardening", driveline, start, method, None,
-                          drift_tau, cache)
+                          drift_tau, cache, skew_se)
             if float(o2.residual @ o2.residual) < float(
                     outs["hardening"].residual @ outs["hardening"].residual):
                 o2.extra["refits"] = int(outs["hardening"].extra.get("refits", 0)) + 1

@@ -132,7 +132,7 @@ ACHIEVED = {
     "I1": 36, "I2": 36,           # within 5 %, of 36
     "fn": 33,                     # within 1 %, of 36
     "pitch": 8,                   # sprag or memory right, of the 8 right-model overrun cases
-    "coverage": 137,              # of 162 nominal 95 % intervals
+    "coverage": 141,              # of 162 nominal 95 % intervals
 }
 SLACK = 1
 
