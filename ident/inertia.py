@@ -315,7 +315,16 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
                                        why=_why_not(side, b0, r2)))
             continue
         inertia = 1.0 / b0
-        se = math.sqrt(max(float(cov[0, 0]), 0.0)) / b0**2
+        var_b = max(float(cov[0, 0]), 0.0)
+        if np.isfinite(d_se) and d_se > 0:
+            # d and b are estimated jointly: b's marginal variance adds its sensitivity to
+            # the skew times the skew's variance (the regression's is conditional on d)
+            db = (float(fit_at(d_est + SKEW_STEP_S)[0][0])
+                  - float(fit_at(d_est - SKEW_STEP_S)[0][0])) / (2.0 * SKEW_STEP_S)
+            if np.isfinite(db):
+                var_b += (db * d_se) ** 2
+                extra["skew_share_of_se"] = float(abs(db) * d_se / math.sqrt(var_b))
+        se = math.sqrt(var_b) / b0**2
         est = InertiaEstimate(side, inertia, se, d_est, d_se, r2, extra)
         if se > inertia:
             est.why = _why_not(side, b0, r2)
