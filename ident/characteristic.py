@@ -67,6 +67,7 @@ says why, and the unidentifiable parameter's value set to NaN (``extra["unidenti
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from typing import Any
@@ -580,8 +581,15 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
                 # twin (the fit is the overrun candidate's, shifted): only the sprag can
                 # separate them, so only the sprag is fitted
                 pitches = [0.0]
+    # the skew sensitivities come from the measured speeds, before any warm start
+    kkey = ("skew_columns", skew_se) + rkey[1:]
+    skew = cache.get(kkey) if cache is not None else None
+    if skew is None:
+        skew = _skew_columns(rec, _subsample(rec.torque.size, FINAL_SAMPLES), skew_se)
+        if cache is not None:
+            cache[kkey] = skew
     outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau, cache,
-                     skew_se) for pp in pitches]
+                     skew) for pp in pitches]
     out = min(outs, key=lambda o: o.bic)
     if len(outs) > 1:
         out.extra["pitch_candidates"] = [
@@ -594,8 +602,10 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
 def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
              drift_tau: float | None = None, cache: dict[Any, Any] | None = None,
-             skew_se: tuple[float, float] | None = None) -> EstimatorOutput:
-    """One model with a given clutch pitch (see :func:`fit_characteristic`)."""
+             skew: list[tuple[float, np.ndarray, np.ndarray]] | None = None
+             ) -> EstimatorOutput:
+    """One model with a given clutch pitch (see :func:`fit_characteristic`); ``skew``: the
+    alignment sensitivities on the final samples (:func:`_skew_columns`)."""
     span = float(np.ptp(rec.torque))
     p = default_parameters(model, rec.n_segments, rec.source == "angles",
                            rec.scale_basis is not None)
@@ -661,8 +671,6 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         except ValueError:
             warm = None
         else:
-            import dataclasses
-
             rec = dataclasses.replace(rec, twist=rec.twist + off, twist_rate=rec.twist_rate + rate)
             extra["drift_warm_start"] = "the linear candidate's spline"
 
@@ -797,8 +805,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     if drift:
         assert drift_tau is not None
         p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache,
-                                     rec.segments, warm,
-                                     _skew_columns(rec, full.idx, skew_se))
+                                     rec.segments, warm, skew)
     p.update_constraints()
     extra.update(gn)
     times["polish"] = _time.perf_counter() - t0
@@ -1048,8 +1055,6 @@ def _orthogonal_scale_basis(rec: TwistRecord, tau: float) -> TwistRecord:
     (and the derivative from its rate), so that ``twist_scale`` keeps only what a scale
     mismatch adds above the spline's band: ``ε·`` the drive-side angle fluctuation.
     """
-    import dataclasses
-
     import scipy.sparse as sps
     import scipy.sparse.linalg as spla
 

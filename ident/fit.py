@@ -24,6 +24,7 @@ from ident.drift import DEFAULT_TAU
 from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
 from ident.params import MODELS, EstimatorOutput, IdentificationError
 from ident.result import (
+    Z95,
     EventStats,
     FitResult,
     autocorrelation,
@@ -180,8 +181,6 @@ TORQUE_CALIBRATION = 0.0025
 TORQUE_SCALED = ("k", "c", "k1", "slip_torque", "breakaway_torque", "I1", "I2")
 
 
-#: two-sided 95 % normal quantile
-Z95_FIT = 1.959963984540054
 #: a skew is applied when it exceeds this many standard errors and this many seconds
 SKEW_SIGNIFICANCE = 3.0
 SKEW_MIN_S = 5e-5
@@ -437,8 +436,6 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
 def _add_calibration(res: FitResult, u: float) -> None:
     """Add the torque calibration's relative uncertainty ``u`` in quadrature to the standard
     errors (and intervals) of the torque-scaled parameters."""
-    from ident.result import Z95
-
     for name in TORQUE_SCALED:
         pe = res.parameters.get(name)
         if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
@@ -513,7 +510,7 @@ def _fold_zero_freeplay(outs: dict[str, EstimatorOutput], cands: list[dict[str, 
     if not (np.isfinite(q.value) and q.vary):
         return
     se = q.stderr if q.stderr is not None and np.isfinite(q.stderr) else 0.0
-    if q.value > max(Z95_FIT * se, 1e-9):
+    if q.value > max(Z95 * se, 1e-9):
         return
     if float(fo.residual @ fo.residual) >= float(ov.residual @ ov.residual):
         return

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ident.char_start import normal_lstsq
-from ident.twist import TwistRecord
+from ident.twist import TwistRecord, true_runs
 
 
 @dataclass
@@ -65,13 +65,6 @@ class SlipSegmentation:
     events: list[tuple[float, float]]
     sign: np.ndarray
     onsets: list[int]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = np.concatenate(([0], mask.astype(np.int8), [0]))
-    d = np.diff(m)
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(),
-                    strict=True))
 
 
 def plateau_level(torque: np.ndarray, sigma: float) -> float:
@@ -186,7 +179,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
     tq = rec.torque
     level = plateau_level(tq, sigma)
     near = np.abs(np.abs(tq) - level) < 4.0 * sigma + 1e-3 * level
-    runs = [(a, b) for a, b in _runs(near) if b - a >= min_run]
+    runs = [(a, b) for a, b in true_runs(near) if b - a >= min_run]
     # boundaries: NaN segments always; candidate slip runs until rejected
     nan_start = np.flatnonzero(np.diff(rec.segment) != 0) + 1
     def segmentation(runs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray, int]:
