@@ -5,15 +5,17 @@ Recording: ``ptoid simulate data/synthetic/configs/backlash.toml --duration D --
 For every length:
 
 * ``ptoid fit run.blf --signals run.blf.signals.toml`` and ``ptoid fit run.blf`` (default
-  options: model auto) as separate processes, timed from process start to exit, with the
-  peak RSS of the process (``os.wait4`` rusage, as ``/usr/bin/time -v``), each run once
-  first to warm the numba cache; the fitted model, ``k`` and the natural frequency come
-  from ``--json``;
+  options: model auto) as separate processes, timed from process start to exit (the median
+  of ``--repeat`` runs: this machine's speed varies by ±30 % from minute to minute), with
+  the peak RSS of the process (``os.wait4`` rusage, as ``/usr/bin/time -v``) and the peak
+  summed PSS of its process tree (the fit forks candidate workers), each run once first to
+  warm the numba cache; the fitted model, ``k`` and the natural frequency come from
+  ``--json``;
 * the in-process ``ident.fit(table)`` on the ingested table, with ``res.timing_s``;
 * ``ptoid --help`` start-up time (once).
 
 Every process run has a timeout (``--timeout``, default 900 s), reported as ``TIMEOUT``.
-Targets (issue 9): default fit of 10 min < 6 s, peak RSS < 1024 MB. Usage::
+Targets (issue 9): default fit of 10 min < 6 s, peak memory < 1024 MB. Usage::
 
     python benchmarks/bench_fit_long.py [--quick] [--lengths 1,3,10] [--timeout 900]
 """
@@ -42,26 +44,62 @@ TARGET_MB = 1024.0
 
 @dataclass
 class Run:
-    """One process: wall time, peak RSS, exit status and the tail of its stderr."""
+    """One process: wall time, peak memory, exit status and the tail of its stderr.
+
+    ``rss_mb`` is the peak RSS of the process itself (its rusage); ``tree_mb`` the peak of
+    the summed proportional set size (PSS, shared pages split between the sharers) of the
+    process and every process it started (``ident.fit`` forks workers for the
+    candidates), sampled every 20 ms, which is what the recording costs the machine.
+    """
 
     wall: float
     rss_mb: float
     rc: int | None  # None: timed out
     err: str = ""
+    tree_mb: float = float("nan")
 
     @property
     def status(self) -> str:
         return "TIMEOUT" if self.rc is None else ("ok" if self.rc == 0 else f"exit {self.rc}")
 
 
+def _tree_pss_mb(sid: int) -> float:
+    """Summed PSS of the processes of session ``sid``, MB (Linux ``/proc``; NaN elsewhere)."""
+    total, seen = 0.0, False
+    try:
+        pids = [d for d in os.listdir("/proc") if d.isdigit()]
+    except OSError:
+        return float("nan")
+    for d in pids:
+        try:
+            with open(f"/proc/{d}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+            if int(fields[3]) != sid:  # the session id (field 6 of stat)
+                continue
+            with open(f"/proc/{d}/smaps_rollup", "rb") as fh:
+                for line in fh:
+                    if line.startswith(b"Pss:"):
+                        total += float(line.split()[1]) / 1024.0
+                        seen = True
+                        break
+        except (OSError, ValueError, IndexError):
+            continue
+    return total if seen else float("nan")
+
+
 def timed(cmd: list[str], timeout: float, cwd: Path) -> Run:
-    """Run ``cmd``; wall time from the fork, peak RSS from the process's own rusage."""
+    """Run ``cmd``; wall time from the fork, peak RSS from the process's own rusage, peak
+    PSS of its process tree from ``/proc`` samples."""
     errf = tempfile.TemporaryFile()
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=errf,
                          start_new_session=True)
     rc: int | None = None
+    tree = float("nan")
     while True:
+        m = _tree_pss_mb(p.pid)
+        if m == m:
+            tree = m if tree != tree else max(tree, m)
         pid, status, ru = os.wait4(p.pid, os.WNOHANG)
         if pid:
             wall = time.perf_counter() - t0
@@ -77,7 +115,24 @@ def timed(cmd: list[str], timeout: float, cwd: Path) -> Run:
         time.sleep(0.02)
     errf.seek(0)
     tail = errf.read().decode("utf-8", "replace").strip().splitlines()
-    return Run(wall, ru.ru_maxrss / 1024.0, rc, tail[-1] if tail else "")
+    return Run(wall, ru.ru_maxrss / 1024.0, rc, tail[-1] if tail else "", tree)
+
+
+def repeated(cmd: list[str], timeout: float, cwd: Path, n: int) -> tuple[Run, list[float]]:
+    """``n`` runs of ``cmd``: the run of median wall time (its memory: the largest of all
+    runs) and every wall time. Stops at the first failure."""
+    runs = []
+    for _ in range(max(n, 1)):
+        r = timed(cmd, timeout, cwd)
+        runs.append(r)
+        if r.rc != 0:
+            return r, [x.wall for x in runs]
+    walls = sorted(x.wall for x in runs)
+    med = sorted(runs, key=lambda x: x.wall)[len(runs) // 2]
+    med.rss_mb = max(x.rss_mb for x in runs)
+    med.tree_mb = max((x.tree_mb for x in runs if x.tree_mb == x.tree_mb),
+                      default=float("nan"))
+    return med, walls
 
 
 def fit_summary(path: Path) -> tuple[str, float, float]:
@@ -122,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="only the 1-minute recording")
     ap.add_argument("--lengths", default="1,3,10", help="recording lengths, minutes")
     ap.add_argument("--timeout", type=float, default=900.0, help="per process run, s")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed runs of every fit (the median is reported; default 3)")
     ap.add_argument("--keep", metavar="DIR", help="work in DIR and keep the recordings")
     ap.add_argument("--warm", choices=["each", "first"], default="each",
                     help="warm-up run before every timed fit, or only at the first length "
@@ -165,9 +222,11 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 js.unlink(missing_ok=True)
                 cold = warm.wall
-                run = timed(cmd, args.timeout, rec.parent)
+                run, walls = repeated(cmd, args.timeout, rec.parent, args.repeat)
                 summ = fit_summary(js)
-                print(f"[{minutes:g} min] fit {label}: {run.wall:.1f} s, {run.rss_mb:.0f} MB, "
+                print(f"[{minutes:g} min] fit {label}: {run.wall:.1f} s (median of "
+                      f"{len(walls)}: " + ", ".join(f"{w:.1f}" for w in walls) + " s), "
+                      f"RSS {run.rss_mb:.0f} MB, tree PSS {run.tree_mb:.0f} MB, "
                       f"{run.status} (cold run {warm.wall:.1f} s) {run.err if run.rc else ''}",
                       flush=True)
             rows.append((minutes, f"fit {label}", run, summ, cold))
@@ -183,13 +242,13 @@ def main(argv: list[str] | None = None) -> int:
 
     print()
     head = (f"{'length':>7s} {'run':<14s} {'wall s':>8s} {'cold s':>8s} {'s/min':>7s} "
-            f"{'RSS MB':>8s} "
+            f"{'RSS MB':>8s} {'tree MB':>8s} "
             f"{'status':<8s} {'model':<17s} {'k':>10s} {'fn Hz':>7s}")
     print(head)
     print("-" * len(head))
     for minutes, label, r, (model, k, fn), cold in rows:
         print(f"{minutes:6g}m {label:<14s} {r.wall:8.1f} {cold:8.1f} {r.wall / minutes:7.2f} "
-              f"{r.rss_mb:8.0f} {r.status:<8s} {model:<17s} {k:10.6g} {fn:7.4g}")
+              f"{r.rss_mb:8.0f} {r.tree_mb:8.0f} {r.status:<8s} {model:<17s} {k:10.6g} {fn:7.4g}")
     # scaling: time and memory per minute between the shortest and the longest length
     for label in ("fit --signals", "fit sidecar"):
         ok = [(m, r) for m, lab, r, _, _ in rows if lab == label and r.rc == 0]
@@ -204,9 +263,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         t = "TIMEOUT" if r.rc is None else f"{r.wall:.1f} s"
         print(f"default fit of 10 min ({lab}): {t} (target < {TARGET_S:g} s: "
-              f"{'ok' if r.rc == 0 and r.wall < TARGET_S else 'MISSED'}), peak RSS "
-              f"{r.rss_mb:.0f} MB (target < {TARGET_MB:g} MB: "
-              f"{'ok' if r.rc == 0 and r.rss_mb < TARGET_MB else 'MISSED'})")
+              f"{'ok' if r.rc == 0 and r.wall < TARGET_S else 'MISSED'}), peak memory "
+              f"of the process tree {r.tree_mb:.0f} MB PSS (largest process {r.rss_mb:.0f} "
+              f"MB RSS; target < {TARGET_MB:g} MB: "
+              f"{'ok' if r.rc == 0 and r.tree_mb < TARGET_MB else 'MISSED'})")
     if not args.keep:
         import shutil
 

@@ -19,6 +19,7 @@ import lmfit
 import numpy as np
 import pandas as pd
 
+from ident._parallel import parallel_map
 from ident._threads import threadpool_limits
 from ident.drift import DEFAULT_TAU
 from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
@@ -67,6 +68,10 @@ def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
 
 #: simplest first: on (near) ties of BIC the simpler model is preferred
 SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
+#: rough relative cost of fitting a candidate (10-min record: the overrun clutch is fitted at
+#: two pitches, 0.7 s; slip and free play + overrun 0.5 s; hardening, backlash 0.3 s): the
+#: parallel candidates start costliest first
+COST_ORDER = {"overrun": 5, "slip": 4, "freeplay-overrun": 3, "hardening": 2, "backlash": 1}
 #: a fit that explains less of the torque than this (NRMSE fit %) is not reported as a success
 ADEQUATE_FIT_PERCENT = 70.0
 #: largest reduced χ² (noise-scaled residuals) of the inertia fit that is accepted
@@ -236,7 +241,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         speed errors left above the spline's band stays below :data:`MAX_WANDER` of the
         twist there (:func:`choose_drift_tau`); ``None``: offset and linear drift only.
     threads : int
-        Candidates fitted at once (threads; the compiled laws release the GIL).
+        Candidates fitted at once: forked worker processes on Linux where that is safe,
+        threads elsewhere (:mod:`ident._parallel`).
     torque_calibration : float
         Relative standard uncertainty of the torque transducers' common gain (Type B,
         default :data:`TORQUE_CALIBRATION` = 0.25 %, i.e. ±0.5 % at 95 %: a shunt-calibrated
@@ -334,13 +340,12 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
 
     with threadpool_limits(1):
         # the first candidate fills the shared cache (twist, spline basis); the others run
-        # two at a time (the compiled laws release the GIL)
+        # two at a time (forked processes that inherit the cache, or threads: ident._parallel)
         results = {models[0]: one(models[0])}
         if len(models) > 1 and threads > 1:
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(threads) as pool:
-                results.update(zip(models[1:], pool.map(one, models[1:]), strict=True))
+            # the costliest first, so that the last to finish are short
+            rest = sorted(models[1:], key=lambda m: -COST_ORDER.get(m, 0))
+            results.update(zip(rest, parallel_map(one, rest, threads), strict=True))
         else:
             results.update({m: one(m) for m in models[1:]})
     for m in models:

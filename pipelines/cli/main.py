@@ -114,5 +114,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+#: commands that end with a quick exit. Their handlers write and close every output before
+#: they return; what the quick exit skips is the interpreter's teardown, which for a fitted
+#: 10-minute record (numba's compiled code, lmfit, scipy, half a gigabyte of arrays) takes
+#: 0.4-0.6 s, a tenth of the whole command (benchmarks/bench_fit_long.py)
+QUICK_EXIT = frozenset({"fit", "fatigue"})
+
+
+def entry() -> None:
+    """The ``ptoid`` console script: :func:`main` and its exit code.
+
+    For the commands in :data:`QUICK_EXIT` the process then flushes its streams, runs the
+    ``atexit`` handlers and leaves with ``os._exit``, without tearing down the interpreter.
+    """
+    argv = sys.argv[1:]
+    rc = main(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command in QUICK_EXIT:
+        import atexit
+        import os
+
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe (`| head`): nothing more to say
+                pass
+        atexit._run_exitfuncs()
+        os._exit(rc)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()
