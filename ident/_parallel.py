@@ -6,10 +6,11 @@ candidates of a 10-minute record only about 15 % faster than one. Forked worker 
 share the parent's imported modules, loaded compiled functions and caches copy-on-write and
 return each result by pickle; they cut the candidate stage by about a third on 2 cores.
 
-A fork is used only where it is safe: on Linux, from a process with no other Python
-threads (a fork copies one thread; a lock held by another one would stay locked) that is
-not itself a daemonic worker (multiprocessing forbids it children: dask and
-``multiprocessing.Pool`` workers). Everywhere else, and with ``PTOID_FORK=0`` in the
+A fork is used only where it is safe and useful: on Linux, from a process with no other
+Python threads (a fork copies one thread; a lock held by another one would stay locked)
+that was not itself started by multiprocessing (the workers of ``ptoid batch``, of dask and
+of ``multiprocessing.Pool`` already share out the cores among recordings, and daemonic
+ones may not have children). Everywhere else, and with ``PTOID_FORK=0`` in the
 environment, the same map runs on threads.
 """
 
@@ -39,7 +40,8 @@ def can_fork() -> bool:
             and os.environ.get("PTOID_FORK", "1") != "0"
             and threading.active_count() == 1
             and threading.current_thread() is threading.main_thread()
-            and not mp.current_process().daemon)
+            and not mp.current_process().daemon
+            and mp.parent_process() is None)
 
 
 def parallel_map(fn: Callable[[T], Any], items: Sequence[T], workers: int) -> list[Any]:

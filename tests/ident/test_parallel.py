@@ -80,3 +80,15 @@ def test_fit_is_the_same_forked_or_threaded(monkeypatch: pytest.MonkeyPatch) -> 
     bic_f = {c["model"]: c.get("bic") for c in forked.candidates}
     bic_t = {c["model"]: c.get("bic") for c in threaded.candidates}
     assert bic_f == bic_t and len(bic_f) == 6
+
+
+def _can_fork_in_worker() -> bool:
+    return can_fork()
+
+
+def test_no_fork_inside_a_multiprocessing_worker() -> None:
+    """A batch/dask/Pool worker already shares out the cores: it maps on threads."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(1) as pool:
+        assert pool.apply(_can_fork_in_worker) is False
