@@ -75,11 +75,12 @@ def trimmed_lstsq(a: np.ndarray, b: np.ndarray, n_iter: int = 2,
     return x
 
 
-def engaged_intervals(torque: np.ndarray, threshold: float, min_gap: int = 5) -> np.ndarray:
+def engaged_intervals(torque: np.ndarray, threshold: float, min_gap: int = 5,
+                      segment: np.ndarray | None = None) -> np.ndarray:
     """Label of the engaged interval of every sample (−1 where disengaged).
 
     Engaged: ``T > threshold``; disengaged runs shorter than ``min_gap`` samples (noise
-    dips) do not split an interval.
+    dips) do not split an interval; a new ``segment`` (a gap) always does.
     """
     m = torque > threshold
     lab = np.full(torque.size, -1, dtype=np.int64)
@@ -87,6 +88,8 @@ def engaged_intervals(torque: np.ndarray, threshold: float, min_gap: int = 5) ->
     if idx.size == 0:
         return lab
     new = np.concatenate(([True], np.diff(idx) > min_gap))
+    if segment is not None:
+        new[1:] |= np.diff(segment[idx]) != 0
     lab[idx] = np.cumsum(new) - 1
     return lab
 
@@ -147,7 +150,7 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     if basis is not None:
         cols.append(basis[m])
     memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
-    lab = engaged_intervals(tq, threshold) if memory else None
+    lab = engaged_intervals(tq, threshold, segment=seg) if memory else None
     n_iv = 0
     if lab is not None:
         # one intercept per engaged interval (the engagement moves after overruns): solved by
@@ -199,19 +202,30 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         yy = y0 + d * t + (0.0 if basis is None else e * basis)
         if not vary_offset:
             yy = yy + offsets[seg]
+        # the first interval of every segment (the memory restarts with every segment)
+        labs, first = np.unique(lab, return_index=True)
+        keep = labs >= 0
+        labs, first = labs[keep], first[keep]
+        iv_seg = seg[first]
+        seg_first = {int(sg): int(lb) for sg, lb in zip(iv_seg[::-1], labs[::-1], strict=True)}
         if pitch == 0.0 and n_iv > 1:
             # a sprag re-engages the free play above the lowest twist before the interval
-            run_min = np.minimum.accumulate(yy)
-            labs, first = np.unique(lab, return_index=True)
-            where = dict(zip(labs.tolist(), first.tolist(), strict=True))
-            starts = [int(where[s]) for s in range(1, n_iv)]
-            g = np.median([eng[s] - run_min[a] for s, a in zip(range(1, n_iv), starts,
-                                                                 strict=True)])
-            if gap_known is None:
+            # (lowest since the segment began)
+            run_min = np.empty_like(yy)
+            for sg in range(nseg):
+                ix = np.flatnonzero(seg == sg)
+                if ix.size:
+                    run_min[ix] = np.minimum.accumulate(yy[ix])
+            later = [(int(lb), int(a)) for lb, a, sg in zip(labs, first, iv_seg, strict=True)
+                     if seg_first.get(int(sg)) != int(lb)]
+            if later and gap_known is None:
+                g = np.median([eng[lb] - run_min[a] for lb, a in later])
                 gap = max(float(g), 0.0) if model == "freeplay-overrun" else 0.0
         if vary_offset:
-            # before the first reset the engagement lies at y = gap − offset
+            # before a segment's first reset its engagement lies at y = gap − offset
             off = np.full(nseg, gap - float(eng[0]))
+            for sg, lb in seg_first.items():
+                off[sg] = gap - float(eng[lb])
     elif vary_offset:
         off = x[j:j + nseg] / k
         j += nseg
@@ -313,7 +327,7 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
             shift = np.where(is0, o - offsets[0], 0.0)
             u = base + shift
             if memory:
-                u = u - engagement_memory(mbase + shift, pitch)
+                u = u - engagement_memory(mbase + shift, pitch, segment=seg)
             for g in gaps:
                 k, c, sse = _hard_fit(model == "backlash", u, yd, tq, tt, float(g))
                 if k > 0 and sse < best["sse"]:

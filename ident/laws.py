@@ -113,8 +113,10 @@ def residual_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: fl
 
     The modelled twist ``y0 + offsets[seg] + drift·t + scale·b`` and rate
     ``yd + drift + scale·bd`` go through the overrun clutch's engagement memory (pitch
-    finite; tracked on the smoothed twist ``ys + offsets[seg] + drift·t + scale·bs``) and
-    the law of ``code``; writes the residual, the prediction and the memory.
+    finite; tracked on the smoothed twist ``ys + offsets[seg] + drift·t + scale·bs``, and
+    restarted at 0 where a new segment begins: what the clutch did in a gap is not
+    recorded, and the segment's own twist offset places its engagement) and the law of
+    ``code``; writes the residual, the prediction and the memory.
     """
     w = eps
     wt = abs(k) * eps
@@ -125,6 +127,8 @@ def residual_kernel(code: int, k: float, c: float, gap: float, k1: float, ts: fl
         y = y0[i] + nu + scale * b[i]
         ydm = yd[i] + drift + scale * bd[i]
         if track:
+            if i > 0 and seg[i] != seg[i - 1]:
+                o = 0.0  # after a gap: a fresh engagement, placed by the segment's offset
             uu = ys[i] + nu + scale * bs[i] - o
             if pitch == 0.0:
                 if uu < 0.0:
@@ -189,10 +193,13 @@ def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
 
 
 @njit(cache=True, nogil=True)
-def _memory_kernel(y: np.ndarray, pitch: float, off0: float, out: np.ndarray) -> None:
+def _memory_kernel(y: np.ndarray, pitch: float, off0: float, seg: np.ndarray,
+                   out: np.ndarray) -> None:
     o = off0
     inf = pitch >= 1e300
     for i in range(y.size):
+        if i > 0 and seg.size and seg[i] != seg[i - 1]:
+            o = 0.0
         if not inf:
             u = y[i] - o
             if pitch == 0.0:
@@ -204,7 +211,8 @@ def _memory_kernel(y: np.ndarray, pitch: float, off0: float, out: np.ndarray) ->
 
 
 def engagement_memory(y: np.ndarray, pitch: float, off0: float = 0.0,
-                      out: np.ndarray | None = None) -> np.ndarray:
+                      out: np.ndarray | None = None,
+                      segment: np.ndarray | None = None) -> np.ndarray:
     """Engagement angle of an overrun clutch with tooth pitch ``pitch`` along a twist record.
 
     The same discrete update as the simulator (``sim.kernel``), applied after every sample:
@@ -224,6 +232,9 @@ def engagement_memory(y: np.ndarray, pitch: float, off0: float = 0.0,
         Engagement angle before the first sample, rad.
     out : ndarray, optional
         Output buffer.
+    segment : ndarray of int, optional
+        Segment number of every sample (:class:`ident.twist.TwistRecord`): the memory
+        restarts at 0 where a new segment begins (a gap; its twist offset is its own).
 
     Returns
     -------
@@ -235,7 +246,11 @@ def engagement_memory(y: np.ndarray, pitch: float, off0: float = 0.0,
         out = np.empty_like(y)
     if not pitch >= 0.0:
         raise ValueError(f"pitch must be ≥ 0 (0 sprag, inf no memory), found {pitch}")
-    _memory_kernel(y, float(min(pitch, 1e300)), float(off0), out)
+    seg = (np.zeros(0, dtype=np.int64) if segment is None
+           else np.ascontiguousarray(segment, dtype=np.int64))
+    if seg.size and seg.shape != y.shape:
+        raise ValueError(f"segment and y differ in shape: {seg.shape} and {y.shape}")
+    _memory_kernel(y, float(min(pitch, 1e300)), float(off0), seg, out)
     return out
 
 

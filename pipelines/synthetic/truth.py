@@ -74,8 +74,25 @@ def driveline_truth(d: Driveline) -> dict[str, Any]:
         out["two_inertia"] = {"I1": two.i1, "I2": two.i2, "k": two.k, "c": two.c,
                               "natural_frequency_hz": two.natural_frequency,
                               "damping_ratio": two.damping_ratio}
-    out["modal"] = modal_analysis(d).to_dict()
+    # the eigen-decomposition's last bits depend on the CPU's LAPACK kernels: 12 significant
+    # digits keep the file the same on every machine (bit-for-bit regeneration)
+    out["modal"] = _significant(modal_analysis(d).to_dict(), MODAL_DIGITS)
     return out
+
+
+#: significant digits of the modal results in the truth file
+MODAL_DIGITS = 12
+
+
+def _significant(v: Any, digits: int) -> Any:
+    """Floats (in nested dicts and lists) rounded to ``digits`` significant digits."""
+    if isinstance(v, float) and math.isfinite(v) and v != 0.0:
+        return float(f"{v:.{digits - 1}e}")
+    if isinstance(v, dict):
+        return {k: _significant(x, digits) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_significant(x, digits) for x in v]
+    return v
 
 
 def _excitation(rec: Recording) -> list[dict[str, Any]]:

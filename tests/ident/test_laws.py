@@ -94,6 +94,35 @@ def test_engagement_memory_follows_simulator_update(pitch: float) -> None:
     np.testing.assert_allclose(got, ref, atol=1e-15)
 
 
+@pytest.mark.parametrize("pitch", [0.0, 0.02])
+def test_engagement_memory_restarts_with_each_segment(pitch: float) -> None:
+    """After a gap the clutch's state is unknown: the memory restarts at 0 in every segment
+    (the segment's own twist offset places its engagement), in the standalone memory and in
+    the fused residual kernel alike."""
+    from ident.laws import LAW_CODES, engagement_memory, residual_kernel
+
+    n = 3000
+    y = 0.05 * np.sin(np.linspace(0.0, 30.0, n)) + np.linspace(0.0, -0.2, n)
+    seg = np.repeat([0, 1, 2], n // 3)
+    got = engagement_memory(y, pitch, segment=seg)
+    for s in range(3):  # each segment on its own is the unsegmented memory from 0
+        m = seg == s
+        np.testing.assert_allclose(got[m], engagement_memory(y[m], pitch), atol=1e-15)
+    assert got[n // 3 - 1] < -0.05  # it had moved before the first gap
+
+    zeros = np.zeros(n)
+    offsets = np.array([0.0, 0.01, -0.02])
+    r, pred, mem = np.empty(n), np.empty(n), np.empty(n)
+    tq = np.zeros(n)
+    residual_kernel(LAW_CODES["overrun"], 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                    offsets, pitch, y, zeros, np.linspace(0, 3, n), seg, zeros, zeros, y,
+                    zeros, tq, 1.0, r, pred, mem)
+    want = engagement_memory(y + offsets[seg], pitch, segment=seg)
+    np.testing.assert_allclose(mem, want, atol=1e-15)
+    np.testing.assert_allclose(pred, 1000.0 * np.maximum(y + offsets[seg] - want, 0.0),
+                               atol=1e-9)
+
+
 def test_slip_stick_law() -> None:
     from ident.laws import slip_stick_law
 

@@ -7,7 +7,6 @@ import os
 import threading
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from ident import _parallel
@@ -60,26 +59,42 @@ def test_single_worker_runs_inline() -> None:
     assert _parallel._TASK is None
 
 
+_SAME = """
+import json, os, sys
+from pathlib import Path
+import ident
+from ident._parallel import can_fork
+from pipelines.ingest import ingest
+rec = Path(sys.argv[1])
+table = ingest(rec, Path(str(rec) + ".signals.toml")).table
+out = {"can_fork": can_fork()}
+for label, flag in (("forked", "1"), ("threaded", "0")):
+    os.environ["PTOID_FORK"] = flag
+    r = ident.fit(table)
+    out[label] = {"model": r.model,
+                  "params": {n: repr(p.value) for n, p in r.parameters.items()},
+                  "bic": {c["model"]: repr(c.get("bic")) for c in r.candidates}}
+print(json.dumps(out))
+"""
+
+
 @pytest.mark.skipif(not LINUX, reason="the fork path is Linux only")
-def test_fit_is_the_same_forked_or_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every candidate's BIC and the selected fit's parameters agree to the last bit."""
-    import ident
-    from pipelines.ingest import ingest
+def test_fit_is_the_same_forked_or_threaded() -> None:
+    """Every candidate's BIC and the selected fit's parameters agree to the last bit (in a
+    fresh interpreter: the test process itself runs other threads and would not fork)."""
+    import json
+    import subprocess
+    import sys
 
     rec = REPO / "data" / "synthetic" / "backlash.blf"
-    table = ingest(rec, Path(str(rec) + ".signals.toml")).table
-    if not can_fork():
-        pytest.skip("this test process runs other threads: the fork path is not taken")
-    forked = ident.fit(table)
-    monkeypatch.setenv("PTOID_FORK", "0")
-    threaded = ident.fit(table)
-    assert forked.model == threaded.model == "backlash"
-    for name, p in forked.parameters.items():
-        q = threaded.parameters[name]
-        assert (p.value == q.value) or (np.isnan(p.value) and np.isnan(q.value)), name
-    bic_f = {c["model"]: c.get("bic") for c in forked.candidates}
-    bic_t = {c["model"]: c.get("bic") for c in threaded.candidates}
-    assert bic_f == bic_t and len(bic_f) == 6
+    proc = subprocess.run([sys.executable, "-c", _SAME, str(rec)], capture_output=True,
+                          text=True, timeout=600, check=False, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert d["can_fork"] is True
+    assert d["forked"]["model"] == "backlash"
+    assert d["forked"] == d["threaded"]
+    assert len(d["forked"]["bic"]) == 6
 
 
 def _can_fork_in_worker() -> bool:
