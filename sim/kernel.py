@@ -23,19 +23,33 @@ import math
 import numpy as np
 from numba import njit
 
-# flags of a shaft (column 0 of the shaft parameter array)
-F_BACKLASH = 1
-F_FREEPLAY = 2
-F_OVERRUN = 4
-F_SLIP = 8
-F_HARD = 16
-F_HOOKE = 32
-F_PAPER = 64
-# shaft parameter columns
-P_FLAGS, P_K, P_C, P_GAP, P_PITCH, P_TS, P_TB, P_K1 = 0, 1, 2, 3, 4, 5, 6, 7
-P_R, P_PHASE, P_KA, P_CA, P_KB, P_CB = 8, 9, 10, 11, 12, 13
-N_PARAM = 14
-INF_PITCH = 1e300
+# the shaft flags and parameter columns live in sim.layout (no numba: a configuration is
+# checked without loading the compiled kernel)
+from sim.layout import (  # noqa: E402, F401  (re-exported: sim.kernel.F_* as before)
+    F_BACKLASH,
+    F_FREEPLAY,
+    F_HARD,
+    F_HOOKE,
+    F_OVERRUN,
+    F_PAPER,
+    F_SLIP,
+    INF_PITCH,
+    N_PARAM,
+    P_C,
+    P_CA,
+    P_CB,
+    P_FLAGS,
+    P_GAP,
+    P_K,
+    P_K1,
+    P_KA,
+    P_KB,
+    P_PHASE,
+    P_PITCH,
+    P_R,
+    P_TB,
+    P_TS,
+)
 
 # output columns per sample, in blocks: θ(N) ω(N) T(M) y(M) s(M) off(M) mode(M) engaged(M)
 # V(M) Ed(M) W(1) drive(N) load(N)

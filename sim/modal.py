@@ -18,14 +18,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from scipy import linalg
 
 from sim.driveline import Driveline
 from sim.errors import ConfigError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TWO_PI = 2.0 * math.pi
 
@@ -207,6 +209,8 @@ class ModalResult:
         }
         for i, name in enumerate(self.inertia_names):
             data[f"shape_{name}"] = self.mode_shapes[i]
+        import pandas as pd
+
         return pd.DataFrame(data)
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import kernel as kn
+from sim import layout as kn
 from sim.driveline import Driveline, Shaft
 from sim.errors import ConfigError
 

@@ -149,3 +149,13 @@ def test_user_error_is_one_line(tmp_path: Path) -> None:
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"ptoid {argv[0]}: error: "), lines
         assert "Traceback" not in proc.stderr
+
+
+def test_modal_loads_neither_numba_nor_pandas() -> None:
+    """``ptoid modal`` needs numpy and scipy.linalg only: checking a driveline encodes it
+    with sim.layout, not the compiled kernel (issue 10: modal < 1.5 s)."""
+    code = ("import contextlib, io\n"
+            "from pipelines.cli.main import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    assert main(['modal', '--preset', 'table1-540', '--json']) == 0\n")
+    assert set(_heavy_after(code)) <= {"numpy", "scipy"}
