@@ -32,7 +32,7 @@ from ident.result import (
     fit_percent,
     parameter_estimates,
 )
-from ident.signal_table import validate_signal_table
+from ident.signal_table import CHANNELS, trim_edges, validate_signal_table
 from ident.twist import true_runs
 from sim.driveline import Driveline, two_inertia
 from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipClutch
@@ -41,29 +41,7 @@ Estimator = Literal["auto", "characteristic", "dynamic"]
 NanPolicy = Literal["split", "raise", "omit"]
 
 
-CHANNELS_USED = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
-                 "drive_torque")
-
-
-def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int]:
-    """Drop the leading and trailing rows where a used channel has not started yet (or has
-    stopped): resampling never extrapolates, so channels that start a few samples apart
-    leave NaN at the ends. Interior NaN runs are left to the estimators (never bridged).
-
-    Returns the trimmed table and the number of rows removed.
-    """
-    cols = [c for c in CHANNELS_USED if c in table.columns]
-    ok = np.all(np.isfinite(table[cols].to_numpy(dtype=float)), axis=1)
-    if not ok.any():
-        raise IdentificationError("no sample has every channel finite "
-                                  f"({', '.join(cols)})")
-    a = int(np.argmax(ok))
-    b = int(ok.size - np.argmax(ok[::-1]))
-    if a == 0 and b == ok.size:
-        return table, 0
-    out = table.iloc[a:b].reset_index(drop=True)
-    out.attrs = dict(table.attrs)
-    return out, int(ok.size - (b - a))
+CHANNELS_USED = CHANNELS  # the channels the fit reads (ident.signal_table.CHANNELS)
 
 
 #: simplest first: on (near) ties of BIC the simpler model is preferred
@@ -267,7 +245,13 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     if nan_policy not in ("split", "raise", "omit"):
         raise IdentificationError(f"nan_policy must be 'split' or 'raise', found "
                                   f"{nan_policy!r}")
-    table, trimmed = trim_edges(table)
+    table, head, tail = trim_edges(table)
+    trimmed = head + tail
+    if len(table) and not np.all(np.isfinite(table[[
+            c for c in CHANNELS_USED if c in table.columns]].to_numpy(dtype=float)),
+            axis=1).any():
+        raise IdentificationError("no sample has every channel finite (" + ", ".join(
+            c for c in CHANNELS_USED if c in table.columns) + ")")
     spans = nan_spans(table)
     if spans and nan_policy == "raise":
         a, b, chans = spans[0]

@@ -25,6 +25,34 @@ class SignalTableError(PtoidError, ValueError):
     """A signal table misses a channel or is not on a uniform grid."""
 
 
+def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int, int]:
+    """Drop the leading and trailing rows where a channel of :data:`CHANNELS` is NaN.
+
+    Channels start and stop at slightly different times on a bus, and resampling never
+    extrapolates, so the first and last grid points are often NaN in one of them. Interior
+    NaN runs are kept (the estimators split there and report them).
+
+    Returns
+    -------
+    (DataFrame, int, int)
+        The trimmed table (``table`` itself when nothing is dropped, or when no row has
+        every channel finite) and the numbers of rows dropped at the start and at the end.
+    """
+    cols = [c for c in CHANNELS if c in table.columns]
+    if not cols or len(table) == 0:
+        return table, 0, 0
+    ok = np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return table, 0, 0
+    a, b = int(idx[0]), int(idx[-1]) + 1
+    if a == 0 and b == len(table):
+        return table, 0, 0
+    out = table.iloc[a:b].reset_index(drop=True)
+    out.attrs = dict(table.attrs)
+    return out, a, len(table) - b
+
+
 def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",),
                           source: str = "signal table", uniform: bool = True) -> float:
     """Check a signal table and return its sample rate, Hz.

@@ -425,9 +425,8 @@ def fit_recording(rec: Path, ref: Reference, signals: str | None = None,
                   model: str | None = None) -> FitSummary:
     """Ingest and fit one recording with the reference's model by the default path (no
     inertias or other values of the reference are given to the fitter)."""
-    from ident.fit import fit
+    from pipelines.analyse import analyse
     from pipelines.batch.inputs import sidecar_map
-    from pipelines.ingest import ingest
 
     smap = signals or sidecar_map(rec)
     if smap is None:
@@ -435,8 +434,10 @@ def fit_recording(rec: Path, ref: Reference, signals: str | None = None,
                            "to it or give --signals")
     if not rec.is_file():
         raise RegressError(f"{rec}: the recording of {ref.source.name} is missing")
-    table = ingest(rec, smap).table
-    return _summary(fit(table, model or ref.model, operating_point=False))
+    an = analyse(rec, smap, model=model or ref.model, fatigue=False, raise_fit_errors=True,
+                 operating_point=False)
+    assert an.fit is not None
+    return _summary(an.fit)
 
 
 def tolerance_for(name: str, ref: Reference, overrides: Mapping[str, Tolerance],

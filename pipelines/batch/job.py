@@ -39,9 +39,6 @@ from pipelines.report.io import csv_bytes
 #: bump when the job's outputs change meaning: every recording is redone
 JOB_VERSION = 1
 ERRORS_DIR = "errors"
-_SIGNAL_CHANNELS = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
-                    "drive_torque")
-DEFAULT_M = (3.0, 5.0, 8.0)
 
 
 @dataclass(frozen=True)
@@ -122,8 +119,7 @@ def warm_worker(model: str = "auto", samples: list[tuple[str, str]] | None = Non
     t0 = time.perf_counter()
     k0 = kernel_count()
     errors: list[str] = []
-    from ident.fatigue import damage_equivalent_load, rainflow
-    from ident.fit import fit
+    from pipelines.analyse import analyse_table
     from pipelines.ingest import ingest
 
     dl = None
@@ -136,13 +132,11 @@ def warm_worker(model: str = "auto", samples: list[tuple[str, str]] | None = Non
             errors.append(f"driveline: {exc}")
     for rec, sig in samples or []:
         try:
-            table = trim_edges(ingest(rec, sig).table)
+            table = ingest(rec, sig).table
             part = table[table["time"] <= float(table["time"].iloc[0]) + 5.0]
-            cyc = rainflow(part["torque"].to_numpy(float), part["time"].to_numpy(float),
-                           nan_policy="split")
-            if len(cyc):
-                damage_equivalent_load(cyc, list(DEFAULT_M), 5.0)
-            fit(part.reset_index(drop=True), model, driveline=dl)
+            an = analyse_table(part.reset_index(drop=True), model=model, driveline=dl)
+            if an.fit_error:
+                raise RuntimeError(an.fit_error)
         except Exception as exc:  # a bad sample recording must not stop the worker
             errors.append(f"{Path(rec).name}: {type(exc).__name__}: {exc}")
     if job == "report":
@@ -172,20 +166,6 @@ def warm_info() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the job
-def trim_edges(table: Any) -> Any:
-    """Drop leading and trailing rows where a signal channel has not started (NaN)."""
-    cols = [c for c in _SIGNAL_CHANNELS if c in table.columns]
-    if not cols or len(table) == 0:
-        return table
-    ok = np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1)
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return table
-    out = table.iloc[int(idx[0]): int(idx[-1]) + 1].reset_index(drop=True)
-    out.attrs.update(table.attrs)
-    return out
-
-
 def _fit_row(fit: Any) -> dict[str, Any]:
     row: dict[str, Any] = {
         "model": fit.model if fit else None, "estimator": fit.estimator if fit else None,
@@ -210,9 +190,7 @@ def _fit_row(fit: Any) -> dict[str, Any]:
 
 def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
     """ingest → fit → fatigue → result.json + cycles.csv (no figures)."""
-    from ident.fatigue import damage_equivalent_load, rainflow
-    from ident.fit import fit as run_fit
-    from ident.params import IdentificationError
+    from pipelines.analyse import analyse_table, fatigue_summary
     from pipelines.ingest import ingest
     from sim.errors import PtoidError
 
@@ -226,25 +204,14 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
     table = ing.table
     if len(table) == 0 or "torque" not in table.columns:
         raise PtoidError(f"recording {spec.recording}: the map gives no torque channel")
-    work = trim_edges(table)
     t1 = time.perf_counter()
-    fit, fit_error = None, None
-    try:
-        fit = run_fit(work, spec.model, driveline=dl)
-    except (IdentificationError, PtoidError) as exc:
-        fit_error = str(exc)
+    an = analyse_table(table, ing.report, recording=spec.recording, driveline=dl,
+                       model=spec.model, fatigue=False)
+    fit, fit_error = an.fit, an.fit_error
     t2 = time.perf_counter()
-    tq, tm = table["torque"].to_numpy(float), table["time"].to_numpy(float)
-    cycles = rainflow(tq, tm, method="astm", residue="half", nan_policy="split")
-    duration = float(tm[-1] - tm[0]) if tm.size > 1 else 0.0
-    neq = duration if duration > 0 else float(max(tq.size, 1))
-    dels = (np.atleast_1d(damage_equivalent_load(cycles, list(DEFAULT_M), neq)) if len(cycles)
-            else np.zeros(len(DEFAULT_M)))
-    fat: dict[str, Any] = {"total_count": float(cycles.total_count), "n_cycle_records": len(cycles),
-           "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
-           "duration_s": duration,
-           "del": {"n_eq": neq, "values_Nm": {f"m={m:g}": float(v)
-                                              for m, v in zip(DEFAULT_M, dels, strict=True)}}}
+    fz = fatigue_summary(table)
+    cycles, fat = fz.cycles, fz.summary
+    duration = float(fat["duration_s"])
     t3 = time.perf_counter()
     row = {"file": spec.recording, "model_requested": spec.model, **_fit_row(fit),
            "fit_error": fit_error, "duration_s": duration, "samples": int(len(table)),

@@ -80,45 +80,6 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=handler)
 
 
-def _fallback_reader(path: Path, signals: str | None = None) -> pd.DataFrame:
-    import pandas as pd
-
-    from pipelines.fatigue_files import FatigueInputError
-
-    suffix = path.suffix.lower()
-    if suffix in RECORDING_SUFFIXES:
-        raise FatigueInputError(
-            f"reading {path.name} needs the ingestion layer (issue 3), not yet available; "
-            "export a CSV/Parquet table with time and torque columns"
-        )
-    if suffix not in TABLE_SUFFIXES:
-        raise FatigueInputError(
-            f"no read support for {path.name}: unknown format {suffix!r}; expected one of "
-            f"{', '.join(TABLE_SUFFIXES)}"
-        )
-    if signals is not None:
-        raise FatigueInputError(
-            "--signals maps CAN/MCAP recordings to channels; a table needs only --channel"
-        )
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such file")
-    try:
-        if suffix == ".csv":
-            return pd.read_csv(path)
-        return pd.read_parquet(path)
-    except (ValueError, OSError, pd.errors.ParserError) as exc:
-        raise FatigueInputError(f"{path}: cannot read as {suffix[1:]}: {exc}") from None
-
-
-def read_table(path: Path, signals: str | None = None) -> pd.DataFrame:
-    """Read a signal table; uses ``pipelines.io.read_signal_table`` when it exists."""
-    try:
-        from pipelines.io import read_signal_table  # type: ignore[attr-defined]
-    except ImportError:
-        return _fallback_reader(path, signals)
-    return read_signal_table(path, signals=signals)  # type: ignore[no-any-return]
-
-
 def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     import numpy as np
     import pandas as pd
@@ -149,6 +110,7 @@ def handler(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ident import fatigue as F
+    from pipelines.analyse import read
     from pipelines.fatigue_files import FatigueInputError, load_sn_curve, plot_fatigue
 
     path = Path(args.input)
@@ -159,8 +121,15 @@ def handler(args: argparse.Namespace) -> int:
             f"--m must be comma-separated numbers, e.g. 3,5,8; got {args.m!r}"
         ) from None
     curve, dmg = load_sn_curve(args.sn) if args.sn else (None, {})
-    df = read_table(path, args.signals)
+    df, _ = read(path, args.signals, required=(), uniform=False)
     torque, time = _channel(df, args.channel, path)
+    # the channel's own start and end (NaN before it starts and after it stops on the
+    # resampled grid: not gaps) are left out, as in the report; interior NaN follow --nan
+    fin = np.flatnonzero(np.isfinite(torque))
+    head, tail = (int(fin[0]), int(torque.size - fin[-1] - 1)) if fin.size else (0, 0)
+    if head or tail:
+        torque = torque[head:torque.size - tail]
+        time = None if time is None else time[head:time.size - tail]
     if torque.size == 0:
         raise FatigueInputError(f"{path.name}: channel {args.channel!r} has no samples")
     try:
@@ -183,6 +152,7 @@ def handler(args: argparse.Namespace) -> int:
     report: dict[str, Any] = {
         "input": str(path), "channel": args.channel, "unit": "N*m",
         "n_samples": int(torque.size), "duration_s": duration,
+        "trimmed_samples": {"start": head, "end": tail},
         "method": args.method, "residue_policy": args.residue,
         "hysteresis_Nm": args.hysteresis, "nan_policy": args.nan,
         "levels": args.levels, "resolution_Nm": args.resolution,

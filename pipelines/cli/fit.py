@@ -99,11 +99,9 @@ def _percent(v: float) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Fit and report."""
-    from ident.fit import fit
+    from pipelines.analyse import analyse
     from pipelines.config import load_config
-    from pipelines.ingest import read_signal_table
 
-    table = read_signal_table(Path(args.recording), args.signals)
     driveline = load_config(args.driveline).driveline if args.driveline else None
     tau: float | str | None = "auto"
     if args.drift_knots != "auto":
@@ -115,11 +113,14 @@ def run(args: argparse.Namespace) -> int:
         if tau < 0:
             raise ConfigError(f"must be ≥ 0 s, found {tau:g}", field="--drift-knots")
         tau = tau or None
-    res = fit(table, args.model, estimator=args.estimator, driveline=driveline,
-              params=_overrides(args.fix, args.bound), method=args.method,
-              operating_point=not args.no_operating_point, nan_policy=args.nan,
-              skew=not args.no_skew, drift_tau=tau,
-              torque_calibration=_percent(args.torque_calibration))
+    an = analyse(Path(args.recording), args.signals, driveline=driveline, model=args.model,
+                 fatigue=False, raise_fit_errors=True, estimator=args.estimator,
+                 params=_overrides(args.fix, args.bound), method=args.method,
+                 operating_point=not args.no_operating_point, nan_policy=args.nan,
+                 skew=not args.no_skew, drift_tau=tau,
+                 torque_calibration=_percent(args.torque_calibration))
+    res = an.fit
+    assert res is not None
     print(res.report())
     if args.json:
         text = json.dumps(res.to_dict(), indent=1)

@@ -1,4 +1,4 @@
-"""``ptoid ingest RECORDING --signals MAP --out signals.parquet``: recording → signal table."""
+"""``ptoid ingest RECORDING [--signals MAP] --out signals.parquet``: recording → signal table."""
 
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ def register(subparsers: Any) -> None:
         "refer to the p.t.o. shaft and resample onto a uniform grid; writes the table and "
         "an ingest report.")
     p.add_argument("recording", metavar="RECORDING")
-    p.add_argument("--signals", required=True, metavar="MAP", help="channel map signals.toml")
+    p.add_argument("--signals", metavar="MAP",
+                   help="channel map (default: RECORDING.signals.toml beside the recording)")
     p.add_argument("--dbc", action="append", default=[], metavar="FILE",
                    help="DBC file (repeatable; replaces the map's dbc list)")
     p.add_argument("--out", required=True, metavar="FILE",
@@ -50,9 +51,15 @@ def write_table(df: Any, out: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     """Ingest and write."""
     from pipelines.ingest import ingest
+    from pipelines.sidecar import sidecar_map
     from pipelines.signals import load_signal_map
 
-    smap = load_signal_map(args.signals)
+    signals = args.signals or sidecar_map(Path(args.recording))
+    if signals is None:
+        raise ConfigError(f"{args.recording}: no channel map: give --signals signals.toml or put "
+                          f"{Path(args.recording).name}.signals.toml beside it (see `ptoid "
+                          "init-signals`)", field="--signals")
+    smap = load_signal_map(signals)
     if args.dbc:
         smap = smap.with_dbc(args.dbc)
     res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate)

@@ -2,7 +2,6 @@
 
 Reusable building blocks (the batch summary and other reports call them too):
 
-* :func:`trim_edges` – drop leading/trailing rows where a channel has not started yet.
 * :func:`model_trace` – the fitted model replayed on the record: twist (with the fitted
   offset and drift), predicted torque, and the masks of the overrun (out-of-contact) and
   slipping periods.
@@ -10,7 +9,9 @@ Reusable building blocks (the batch summary and other reports call them too):
   output-only twist-rate spectrum) and the fitted linear model's response on the same lines.
 * :func:`fleet_diagram` – the tractor-fleet band and the interference diagram at the
   recording's speed.
-* :func:`fatigue_summary` – rainflow counts, DEL and (with an S-N curve) Miner damage.
+
+Reading, trimming, fitting and the fatigue count are :mod:`pipelines.analyse`'s (one
+composition for every entry point).
 
 Units are SI throughout (N·m, rad, rad/s, Hz, s).
 """
@@ -18,14 +19,12 @@ Units are SI throughout (N·m, rad, rad/s, Hz, s).
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from ident import fatigue as F
 from ident.fit import fitted_driveline
 from ident.params import IdentificationError
 from ident.result import FitResult
@@ -36,38 +35,11 @@ from sim.fleet import CampbellResult, FleetBand, Order, campbell, fleet_band, ho
 
 #: relative half-width of the default engine-inertia range of the fleet band (±50 %)
 DEFAULT_ENGINE_SPREAD = 0.5
-#: default Wöhler exponents of the DEL
-DEFAULT_M = (3.0, 5.0, 8.0)
-
-_SIGNAL_CHANNELS = ("torque", "speed_in", "speed_out", "angle_in", "angle_out", "load_torque",
-                    "drive_torque")
 
 
 def channels(table: pd.DataFrame) -> list[str]:
     """The signal channels of a table (no ``time``, no ``valid_*`` flags)."""
     return [c for c in table.columns if c != "time" and not str(c).startswith("valid_")]
-
-
-def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int, int]:
-    """Drop leading and trailing rows where any known signal channel is NaN.
-
-    Channels start and stop at slightly different times on a bus, so the first and last
-    grid points are often NaN in one of them; interior NaN runs are kept (the estimators
-    report them). Returns the trimmed table and the numbers of rows dropped at each end.
-    """
-    cols = [c for c in _SIGNAL_CHANNELS if c in table.columns]
-    if not cols or len(table) == 0:
-        return table, 0, 0
-    ok = np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1)
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return table, 0, 0
-    a, b = int(idx[0]), int(idx[-1]) + 1
-    if a == 0 and b == len(table):
-        return table, 0, 0
-    out = table.iloc[a:b].reset_index(drop=True)
-    out.attrs.update(table.attrs)
-    return out, a, len(table) - b
 
 
 # -- the fitted model on the record ---------------------------------------------------------
@@ -408,55 +380,3 @@ def fleet_diagram(fit: FitResult | None, config: DrivelineConfig | None,
 
 
 # -- fatigue ----------------------------------------------------------------------------------
-@dataclass
-class FatigueSummary:
-    """Rainflow cycles of the torque and their summary (``to_dict`` for the JSON)."""
-
-    cycles: F.Cycles
-    summary: dict[str, Any]
-    warnings: list[str]
-
-
-def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
-                    m: tuple[float, ...] = DEFAULT_M, sn: str | None = None,
-                    bins: int = 32) -> FatigueSummary:
-    """Rainflow-count ``channel`` (ASTM, half residue, NaN runs split) with the DEL at
-    ``n_eq`` = duration in s (1 Hz DEL, as ``ptoid fatigue``) and, given an S-N curve TOML
-    (``ptoid fatigue --sn`` format), Miner damage."""
-    from pipelines.fatigue_files import FatigueInputError, load_sn_curve
-
-    torque = table[channel].to_numpy(dtype=float)
-    time = table["time"].to_numpy(dtype=float)
-    notes: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", F.FatigueWarning)
-        cycles = F.rainflow(torque, time, method="astm", residue="half", nan_policy="split")
-    notes += [f"fatigue: {w.message}" for w in caught if issubclass(w.category,
-                                                                    F.FatigueWarning)]
-    duration = float(time[-1] - time[0]) if time.size > 1 else 0.0
-    neq = duration if duration > 0 else float(max(torque.size, 1))
-    dels = np.atleast_1d(F.damage_equivalent_load(cycles, list(m), neq)) if len(cycles) \
-        else np.zeros(len(m))
-    out: dict[str, Any] = {
-        "channel": channel, "unit": "N*m", "method": "astm", "residue_policy": "half",
-        "nan_policy": "split", "n_samples": int(torque.size), "duration_s": duration,
-        "n_cycle_records": len(cycles), "total_count": float(cycles.total_count),
-        "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
-        "del": {"n_eq": neq, "ranges": True,
-                "values_Nm": {f"m={mm:g}": float(v) for mm, v in zip(m, dels, strict=True)}},
-        "residue": cycles.residue.to_dict() if cycles.residue is not None else None,
-        "range_histogram": F.range_histogram(cycles, nbins=bins).to_dict() if len(cycles)
-        else None,
-        "damage": None,
-    }
-    if sn is not None:
-        curve, dmg = load_sn_curve(sn)
-        try:
-            d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
-                               mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),
-                               symmetric=bool(dmg.get("symmetric", False)))
-        except ValueError as exc:
-            raise FatigueInputError(f"{sn}: {exc}") from None
-        out["damage"] = d.to_dict()
-        out["sn_curve"] = str(sn)
-    return FatigueSummary(cycles, out, notes)

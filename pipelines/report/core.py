@@ -30,6 +30,7 @@ import pandas as pd
 
 from ident.params import IdentificationError
 from ident.result import FitResult
+from pipelines.analyse import DEFAULT_M
 from pipelines.ingest import IngestReport, ingest
 from pipelines.report import analysis as A
 from pipelines.report import figures as G
@@ -254,7 +255,7 @@ def _read(recording: str | os.PathLike[str], signals: Any) -> Any:
 def make_report(recording: str | os.PathLike[str], signals: Any,
                 out_dir: str | os.PathLike[str], *, driveline: DrivelineSpec = None,
                 model: str = "auto", sn: str | os.PathLike[str] | None = None,
-                m: tuple[float, ...] = A.DEFAULT_M, operating_point: bool = True
+                m: tuple[float, ...] = DEFAULT_M, operating_point: bool = True
                 ) -> ReportResult:
     """Ingest, fit and count one recording and write its report folder.
 
@@ -287,7 +288,7 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
         Unreadable recording or map, unusable output folder or driveline file (one-line
         messages). A failed *fit* does not raise: the report is written with the reason.
     """
-    from ident.fit import fit as run_fit
+    from pipelines.analyse import analyse_table
 
     out = _prepare_out(out_dir)
     cfg, dl = _config(driveline)
@@ -296,25 +297,11 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
     if len(table) == 0 or "torque" not in table.columns:
         raise ReportError(f"recording {recording}: the map gives no torque channel; "
                           "map 'torque' in the signals file")
-    notes = [f"ingest: {w}" for w in ing.report.warnings]
-    work, a, b = A.trim_edges(table)
-    if a or b:
-        notes.append(f"fit on samples {a}..{len(table) - b - 1}: {a} leading and {b} trailing "
-                     "sample(s) where a channel had not started dropped")
-    fit: FitResult | None = None
-    fit_error: str | None = None
-    try:
-        fit = run_fit(work, model, driveline=dl, operating_point=operating_point)
-    except (IdentificationError, PtoidError) as exc:
-        fit_error = str(exc)
-        notes.append(f"fit: {fit_error}")
-    if fit is not None and not fit.success:
-        notes.append(f"fit did not converge or is unidentifiable: {fit.message}")
-    if fit is not None:
-        notes += [f"fit unreliable: {w}" for w in fit.warnings if fit.success]
-        notes += [f"fit: {n}" for n in fit.notes]
-    fz = A.fatigue_summary(table, m=tuple(m), sn=None if sn is None else os.fspath(sn))
-    notes += fz.warnings
+    an = analyse_table(table, ing.report, recording=str(recording), driveline=dl,
+                       model=model, m=tuple(m), sn=sn, operating_point=operating_point)
+    work, fit, fit_error, notes = an.work, an.fit, an.fit_error, an.notes
+    assert an.fatigue is not None
+    fz = an.fatigue
 
     figs: list[tuple[str, str, bytes]] = []  # (id, caption, png)
     try:

@@ -95,3 +95,36 @@ def test_missing_recording(tmp_path, capsys) -> None:  # type: ignore[no-untyped
     assert main(["ingest", str(tmp_path / "nope.blf"), "--signals", str(smap), "--out",
                  str(tmp_path / "o.parquet")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_ingest_finds_the_sidecar_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Without --signals, RECORDING.signals.toml beside the recording is the map (as for
+    fit, fatigue, report and batch); without either, the error says both ways."""
+    rec, smap = _copy(tmp_path, "backlash.blf")
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    assert main(["ingest", str(rec), "--out", str(a)]) == 0
+    assert main(["ingest", str(rec), "--signals", str(smap), "--out", str(b)]) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b))
+    smap.unlink()
+    capsys.readouterr()
+    assert main(["ingest", str(rec), "--out", str(a)]) == 2
+    err = capsys.readouterr().err
+    assert "no channel map" in err and "--signals" in err and "backlash.blf.signals.toml" in err
+
+
+def test_fatigue_of_a_recording_leaves_out_the_channel_edges(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """linear.blf's torque ends one grid point before the grid (NaN there): ptoid fatigue
+    counts the rest with the default --nan raise, says so, and agrees with the report's
+    count (pipelines.analyse.fatigue_summary on the same table)."""
+    from pipelines.analyse import fatigue_summary, read
+
+    rec, _ = _copy(tmp_path, "linear.blf")
+    out = tmp_path / "f.json"
+    assert main(["fatigue", str(rec), "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["trimmed_samples"] == {"start": 0, "end": 1}
+    table, _rep = read(rec)
+    ref = fatigue_summary(table).summary
+    assert d["total_count"] == ref["total_count"] and d["n_cycle_records"] == \
+        ref["n_cycle_records"]
+    assert d["del"]["values_Nm"] == pytest.approx(ref["del"]["values_Nm"], rel=1e-3)
