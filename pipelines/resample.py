@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
 #: a step longer than this many median intervals counts as a clock jump
 JUMP_FACTOR = 20.0
@@ -100,6 +99,8 @@ def anti_alias(t: np.ndarray, v: np.ndarray, out_rate: float, max_gap: float) ->
     src_rate = 1e9 / med
     if src_rate <= 1.25 * out_rate:
         return v
+    from scipy.signal import butter, sosfiltfilt  # 1.3 s to import: only when downsampling
+
     sos = butter(4, 0.4 * out_rate, fs=src_rate, output="sos")
     out = v.copy()
     for sl in _segments(t, v, max_gap):
