@@ -1,4 +1,4 @@
-"""Regenerate the paper's Figs. 5, 8, 11 and 13 as PNG files (the ``ptoid figures`` job)."""
+"""Regenerate the paper's Figs. 5, 8, 11 and 13 as PNG files (``make figures``)."""
 
 from __future__ import annotations
 

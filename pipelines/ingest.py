@@ -20,14 +20,12 @@ import numpy as np
 import pandas as pd
 
 from ident.signal_table import validate_signal_table
+from pipelines.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
 from pipelines.io.frames import ReadReport, RecordingError, SignalSeries
 from pipelines.resample import anti_alias, check_times, clean_order, resample
 from pipelines.signals import SignalMap, load_signal_map
 from sim.errors import ConfigError
 
-CAN_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4")
-TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
-MCAP_SUFFIXES = (".mcap",)
 #: default longest interpolated gap, in median source intervals
 GAP_INTERVALS = 3.0
 

@@ -15,12 +15,11 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from pipelines.batch.files import BatchError
+from pipelines.formats import RECORDING_SUFFIXES
 from pipelines.sidecar import sidecar_map
 
 __all__ = ["discover", "folder_names", "sidecar_map"]
 
-RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mcap", ".csv", ".parquet",
-                      ".pq")
 SIDECARS = (".signals.toml", ".truth.json", ".expected.json")
 
 

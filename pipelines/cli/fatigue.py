@@ -9,9 +9,9 @@ Usage::
                   [--plot F.png]
 
 INPUT is a ``.csv`` or ``.parquet`` table with a ``time`` column (s) and the torque channel
-(N·m). CAN/MCAP recordings (``.blf``, ``.asc``, ``.mf4``, ``.mcap``, ``--signals``) are read by
-``pipelines.io.read_signal_table`` once the ingestion layer (issue 3) exists; until then they
-get a clear error.
+(N·m), or a CAN/MCAP recording read through its channel map (``--signals``, default the
+sidecar ``RECORDING.signals.toml``; :func:`pipelines.analyse.read`). The channel's leading
+and trailing NaN are left out (``trimmed_samples`` in the JSON).
 
 S-N curve TOML (``--sn``)::
 
@@ -43,8 +43,6 @@ if TYPE_CHECKING:
     import numpy as np
     import pandas as pd
 
-RECORDING_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4", ".mdf", ".mcap")
-TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
 
 
 def register(subparsers: Any) -> None:

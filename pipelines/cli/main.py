@@ -21,10 +21,8 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
+from ptoid import FALLBACK_VERSION  # noqa: F401  (the one source of the version: ptoid)
 from sim.errors import PtoidError
-
-#: the version when the package metadata is not available (a source tree not installed)
-FALLBACK_VERSION = "0.1.0"
 
 #: Sub-command modules, in the order ``ptoid --help`` lists them.
 COMMANDS: tuple[str, ...] = (
@@ -48,14 +46,11 @@ COMMANDS: tuple[str, ...] = (
 
 
 def version() -> str:
-    """The installed version of ptoid (package metadata), else :data:`FALLBACK_VERSION`."""
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as _version
+    """The installed version of ptoid (package metadata), else :data:`FALLBACK_VERSION`:
+    ``ptoid.__version__``."""
+    from ptoid import __version__
 
-    try:
-        return _version("ptoid")
-    except PackageNotFoundError:
-        return FALLBACK_VERSION
+    return __version__
 
 
 class _VersionAction(argparse.Action):
