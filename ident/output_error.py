@@ -177,13 +177,10 @@ class OutputErrorProblem:
         cm = self.cm
         cm.inertia[0] = g[IDX["I1"]]
         cm.inertia[1] = g[IDX["I2"]]
-        row = cm.shafts[0]
-        row[kn.P_K] = g[IDX["k"]]
-        row[kn.P_C] = g[IDX["c"]]
-        row[kn.P_GAP] = g[IDX["backlash"]] + g[IDX["freeplay"]]
-        row[kn.P_TS] = g[IDX["slip_torque"]]
-        row[kn.P_TB] = g[IDX["slip_torque"]]
-        row[kn.P_K1] = g[IDX["k1"]]
+        cm.set_shaft(0, k=g[IDX["k"]], c=g[IDX["c"]],
+                     gap=g[IDX["backlash"]] + g[IDX["freeplay"]],
+                     slip_torque=g[IDX["slip_torque"]], breakaway_torque=g[IDX["slip_torque"]],
+                     k1=g[IDX["k1"]])
 
     def fastest_rate(self, g: np.ndarray, y_scale: float = 0.05) -> float:
         """Largest rate of the linearised model at parameters g, 1/s."""

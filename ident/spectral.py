@@ -62,7 +62,9 @@ class SpectralEstimate:
                 "damping_ratio": self.damping_ratio, "resolution_hz": self.resolution}
 
 
-def _finite_block(df: pd.DataFrame, cols: list[str]) -> tuple[np.ndarray, ...]:
+def finite_block(df: pd.DataFrame, cols: list[str]) -> tuple[np.ndarray, ...]:
+    """The longest run of rows where every column of ``cols`` is finite, one array per
+    column (spectra need contiguous samples: NaN runs are not bridged)."""
     arrs = [df[c].to_numpy(dtype=float) for c in cols]
     ok = np.ones(arrs[0].size, dtype=bool)
     for a in arrs:
@@ -96,7 +98,7 @@ def h1_modal(table: pd.DataFrame, *, fmin: float = 0.3, fmax: float | None = Non
         Spectral resolution, Hz (default: eight averages over the longest finite run).
     """
     fs = validate_signal_table(table, required=("torque", "load_torque"), source="H1")
-    x, y = _finite_block(table, ["load_torque", "torque"])
+    x, y = finite_block(table, ["load_torque", "torque"])
     x = x - x.mean()
     y = y - y.mean()
     if np.std(x) == 0:
@@ -167,14 +169,14 @@ def output_only(table: pd.DataFrame, *, channel: str = "auto", fmin: float = 0.3
         if {"speed_in", "speed_out"} <= set(table.columns):
             fs = validate_signal_table(table, required=("speed_in", "speed_out"),
                                        source="output-only spectrum")
-            a, b = _finite_block(table, ["speed_in", "speed_out"])
+            a, b = finite_block(table, ["speed_in", "speed_out"])
             y = a - b
             channel = "twist rate"
         else:
             channel = "torque"
     if channel != "twist rate":
         fs = validate_signal_table(table, required=(channel,), source="output-only spectrum")
-        (y,) = _finite_block(table, [channel])
+        (y,) = finite_block(table, [channel])
     y = signal.detrend(y)
     if np.std(y) == 0:
         raise IdentificationError(f"{channel} is constant: nothing to identify")

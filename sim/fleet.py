@@ -411,3 +411,41 @@ def campbell(
             ))
     return CampbellResult(band=band, orders=tuple(orders), operating=op, margin=margin,
                           crossings=tuple(out), max_speed=float(top))
+
+
+def parse_orders(text: str, driveline: Driveline, engine: str) -> list[Order]:
+    """Excitation orders from a comma-separated text (``ptoid fleet --orders``).
+
+    Items: ``hooke`` (order 2 of the machine shaft), ``blades:N[@RATIO]`` (N per machine
+    revolution; default ratio: the machine inertia's), ``firing:Z[@RATIO]`` (Z/2 per engine
+    revolution of a four-stroke; default ratio: the ``engine`` inertia's) or a number (an
+    order of the reference shaft). Raises :class:`~sim.errors.ConfigError` (field
+    ``--orders``) naming the item that does not read.
+    """
+    names = [i.name for i in driveline.inertias]
+    machine_ratio = driveline.inertias[-1].ratio
+    engine_ratio = driveline.inertias[names.index(engine)].ratio
+    out: list[Order] = []
+    for raw in str(text).split(","):
+        item = raw.strip().lower()
+        if not item:
+            continue
+        try:
+            if item in ("hooke", "hookes", "hooke's"):
+                out.append(hooke_order())
+                continue
+            kind, _, rest = item.partition(":")
+            count, _, ratio = rest.partition("@")
+            if kind in ("blades", "tines", "blade"):
+                out.append(blade_order(int(count), float(ratio) if ratio else machine_ratio))
+            elif kind == "firing":
+                out.append(firing_order(int(count), float(ratio) if ratio else engine_ratio))
+            else:
+                out.append(Order(f"order {float(item):g}", float(item)))
+        except ValueError:
+            raise ConfigError(f"cannot read order {raw.strip()!r}; expected hooke, "
+                              "blades:N[@RATIO], firing:Z[@RATIO] or a number",
+                              field="--orders") from None
+    if not out:
+        raise ConfigError("no excitation orders given", field="--orders")
+    return out

@@ -24,6 +24,18 @@ class CompiledModel:
         """Number of inertias."""
         return int(self.inertia.size)
 
+    def set_shaft(self, j: int, *, k: float | None = None, c: float | None = None,
+                  gap: float | None = None, slip_torque: float | None = None,
+                  breakaway_torque: float | None = None, k1: float | None = None) -> None:
+        """Change shaft ``j``'s referred parameters in place (SI: N·m/rad, N·m·s/rad, rad,
+        N·m, N·m/rad²); the element flags stay. Fitters that integrate the same model with
+        new values call this instead of writing the kernel's columns themselves."""
+        row = self.shafts[j]
+        for col, v in ((kn.P_K, k), (kn.P_C, c), (kn.P_GAP, gap), (kn.P_TS, slip_torque),
+                       (kn.P_TB, breakaway_torque), (kn.P_K1, k1)):
+            if v is not None:
+                row[col] = v
+
     @property
     def n_state(self) -> int:
         """Length of the continuous state vector."""

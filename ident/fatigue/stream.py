@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from ._assemble import RAINFLOW_METHODS, check_residue_policy, cycles_from_segments
 from ._engine import Engine, Quantiser
 from ._validate import SignalError
-from .rainflow import RAINFLOW_METHODS, check_residue_policy, cycles_from_segments
 from .result import Cycles
 
 

@@ -79,6 +79,8 @@ def _prepare_out(out: Path) -> Path:
     return out.resolve()
 
 
+#: file hashes of the maps, DBCs, drivelines and S-N curves of the current run (cleared by
+#: every run_batch: a long-lived process sees files edited between runs)
 _HASHES: dict[str, str] = {}
 
 
@@ -183,6 +185,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
     BatchError
         Bad inputs, output folder, map or scheduler — before any recording is touched.
     """
+    _HASHES.clear()  # hashes hold for one run: a map or DBC edited in between counts
     t_start = time.perf_counter()
     stream = stream if stream is not None else sys.stderr
     out_p = _prepare_out(Path(out))

@@ -24,7 +24,7 @@ from sim.errors import ConfigError
 
 if TYPE_CHECKING:
     from sim.driveline import Driveline
-    from sim.fleet import CampbellResult, Order
+    from sim.fleet import CampbellResult
 
 RPM = 60.0 / (2.0 * math.pi)  # rad/s -> rev/min
 DEFAULT_PRESET = "mower-fleet"
@@ -89,39 +89,6 @@ def parse_range(text: str | None, option: str) -> tuple[float, float] | None:
     return (lo, hi)
 
 
-def parse_orders(text: str, driveline: Driveline, engine: str) -> list[Order]:
-    """Parse ``--orders`` (see the module docstring)."""
-    from sim.fleet import Order, blade_order, firing_order, hooke_order
-
-    names = [i.name for i in driveline.inertias]
-    machine_ratio = driveline.inertias[-1].ratio
-    engine_ratio = driveline.inertias[names.index(engine)].ratio
-    out: list[Order] = []
-    for raw in str(text).split(","):
-        item = raw.strip().lower()
-        if not item:
-            continue
-        try:
-            if item in ("hooke", "hookes", "hooke's"):
-                out.append(hooke_order())
-                continue
-            kind, _, rest = item.partition(":")
-            count, _, ratio = rest.partition("@")
-            if kind in ("blades", "tines", "blade"):
-                out.append(blade_order(int(count), float(ratio) if ratio else machine_ratio))
-            elif kind == "firing":
-                out.append(firing_order(int(count), float(ratio) if ratio else engine_ratio))
-            else:
-                out.append(Order(f"order {float(item):g}", float(item)))
-        except ValueError:
-            raise ConfigError(f"cannot read order {raw.strip()!r}; expected hooke, "
-                              "blades:N[@RATIO], firing:Z[@RATIO] or a number",
-                              field="--orders") from None
-    if not out:
-        raise ConfigError("no excitation orders given", field="--orders")
-    return out
-
-
 def _speed_range(args: argparse.Namespace, driveline: Driveline) -> tuple[float, float]:
     if not (0 <= args.speed_band < 1):
         raise ConfigError(f"must lie in [0, 1), found {args.speed_band}", field="--speed-band")
@@ -168,7 +135,7 @@ def format_table(name: str, res: CampbellResult) -> str:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid fleet``."""
     from pipelines.config import load_config
-    from sim.fleet import campbell, fleet_band
+    from sim.fleet import campbell, fleet_band, parse_orders
 
     if args.preset and args.config:
         raise ConfigError(f"give either --preset or CONFIG, not both (found --preset "

@@ -235,12 +235,12 @@ def _raw_spectrum(table: pd.DataFrame) -> Any:
     """The twist-rate (else torque) Welch PSD without a modal estimate (NaN f_n)."""
     from scipy import signal
 
-    from ident.spectral import SpectralEstimate, _finite_block
+    from ident.spectral import SpectralEstimate, finite_block
 
     cols = ["speed_in", "speed_out"] if {"speed_in", "speed_out"} <= set(table.columns) \
         else ["torque"]
     try:
-        block = _finite_block(table, cols)
+        block = finite_block(table, cols)
     except IdentificationError:
         return None
     y = block[0] - block[1] if len(block) == 2 else block[0]
@@ -346,7 +346,7 @@ def fleet_diagram(fit: FitResult | None, config: DrivelineConfig | None,
     orders: list[Order] = [hooke_order()]
     band: FleetBand
     if config is not None and config.fleet:
-        from pipelines.cli.fleet import parse_orders
+        from sim.fleet import parse_orders
 
         d = config.driveline
         fl = config.fleet
