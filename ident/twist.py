@@ -99,22 +99,6 @@ class TwistRecord:
         """Number of finite segments."""
         return len(self.segments)
 
-    def model_twist(self, offsets: np.ndarray | float, drift: float) -> np.ndarray:
-        """Twist including the nuisance terms, ``y_base + offset[segment] + drift·t``, rad.
-
-        Parameters
-        ----------
-        offsets : float or ndarray
-            Twist offset of every segment, rad (a scalar applies to all).
-        drift : float
-            Twist drift, rad/s.
-        """
-        off = np.asarray(offsets, dtype=float)
-        base = self.twist + drift * self.time
-        if off.ndim == 0:
-            return base + float(off)
-        return base + off[self.segment]
-
 
 def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Start and stop (exclusive) indices of the runs of True in a boolean array."""

@@ -164,7 +164,7 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
                    zip(unk["bus"], unk["arbitration_id"], unk["count"], strict=True)}
         return series, rep, unknown, bool(frames.absolute)
     if kind == "mcap":
-        from pipelines.io.mcap_io import read_mcap
+        from pipelines.io.mcap import read_mcap
 
         series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
         # MCAP log and publish times are ns since the Unix epoch by the format's convention

@@ -49,13 +49,13 @@ from sim.excitation import (
     SpeedRamp,
     SpeedSeries,
 )
+from sim.units import RPM_TO_RAD_S
 
 # -- quantities: accepted key suffixes and their factor to SI ---------------------------------
-RPM = 2.0 * math.pi / 60.0
 DEG = math.pi / 180.0
 
 ANGLE: dict[str, float] = {"": 1.0, "_deg": DEG}
-SPEED: dict[str, float] = {"": 1.0, "_rpm": RPM}
+SPEED: dict[str, float] = {"": 1.0, "_rpm": RPM_TO_RAD_S}
 TORQUE: dict[str, float] = {"": 1.0, "_kNm": 1e3}
 PLAIN: dict[str, float] = {"": 1.0}
 #: unit shown in messages for a value given with a suffix
@@ -436,7 +436,7 @@ def driveline_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Driv
     name = top.string("name", default="driveline")
     for key in ("description", "reference"):
         top.string(key, default="")
-    speed = top.number("speed", SPEED, default=540.0 * RPM, check="positive")
+    speed = top.number("speed", SPEED, default=540.0 * RPM_TO_RAD_S, check="positive")
     raw_in = _list_of_tables(data, "inertia", source)
     raw_sh = _list_of_tables(data, "shaft", source)
     if len(raw_in) < 2:

@@ -142,13 +142,6 @@ def law(flags: int, k: float, c: float, g: float, k1: float, ts: float, y: float
     return t, sdot, tc, contact, v
 
 
-def shaft_law(p: np.ndarray, y: float, yd: float, s: float, off: float,
-              mode: float) -> tuple[float, float, float, float, float]:
-    """Torque law of one shaft from its parameter row (Python-level convenience)."""
-    return law(int(p[P_FLAGS]), p[P_K], p[P_C], p[P_GAP], p[P_K1], p[P_TS], y, yd, s, off,
-               mode)
-
-
 @njit(cache=True, error_model="numpy")
 def hooke_kin(r: float, phase: float, a: float) -> tuple[float, float]:
     """Output angle and speed ratio q of a Hooke's joint (pair) at input angle a."""

@@ -219,12 +219,3 @@ class LevelCounts:
         return pd.DataFrame({"level": self.level, "count": self.count})
 
 
-def empty_turning_points(n_samples: int, with_time: bool) -> TurningPoints:
-    """Turning points of a signal that has none."""
-    return TurningPoints(
-        value=np.empty(0),
-        index=np.empty(0, np.int64),
-        time=np.empty(0) if with_time else None,
-        segment=np.empty(0, np.int64),
-        n_samples=n_samples,
-    )

@@ -11,8 +11,6 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-import numpy as np
-
 from ._assemble import RAINFLOW_METHODS, check_residue_policy, cycles_from_segments
 from ._engine import Engine, Quantiser
 from ._validate import SignalError
@@ -185,5 +183,3 @@ class RainflowCounter:
         return merged
 
 
-def _total(cycles: Cycles) -> float:  # pragma: no cover - convenience for debugging
-    return float(np.sum(cycles.count))

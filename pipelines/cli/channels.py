@@ -44,7 +44,7 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
                                  "rate_hz": counts / dur})
         return CanDecoder(list(dbc)).contents(frames)
     if kind == "mcap":
-        from pipelines.io.mcap_io import mcap_contents
+        from pipelines.io.mcap import mcap_contents
 
         return mcap_contents(path)
     from pipelines.io.table import table_contents

@@ -21,12 +21,12 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from sim.errors import ConfigError
+from sim.units import RAD_S_TO_RPM
 
 if TYPE_CHECKING:
     from sim.driveline import Driveline
     from sim.fleet import CampbellResult
 
-RPM = 60.0 / (2.0 * math.pi)  # rad/s -> rev/min
 DEFAULT_PRESET = "mower-fleet"
 DEFAULT_ORDERS = "hooke,firing:4"
 
@@ -93,7 +93,7 @@ def _speed_range(args: argparse.Namespace, driveline: Driveline) -> tuple[float,
     if not (0 <= args.speed_band < 1):
         raise ConfigError(f"must lie in [0, 1), found {args.speed_band}", field="--speed-band")
     if args.speed_rpm is None:
-        v = driveline.speed * RPM
+        v = driveline.speed * RAD_S_TO_RPM
         lo, hi = v, v
     else:
         r = parse_range(args.speed_rpm, "--speed-rpm")
@@ -101,7 +101,7 @@ def _speed_range(args: argparse.Namespace, driveline: Driveline) -> tuple[float,
         lo, hi = r
     if lo == hi:
         lo, hi = lo * (1 - args.speed_band), hi * (1 + args.speed_band)
-    return (lo / RPM, hi / RPM)
+    return (lo / RAD_S_TO_RPM, hi / RAD_S_TO_RPM)
 
 
 def format_table(name: str, res: CampbellResult) -> str:
@@ -117,14 +117,15 @@ def format_table(name: str, res: CampbellResult) -> str:
         lines.append(f"  mode {m + 1}: f_n {b.low[m]:.2f}-{b.high[m]:.2f} Hz "
                      f"(nominal {b.nominal.natural_frequencies[m]:.2f} Hz)")
     lo, hi = res.operating
-    lines.append(f"operating p.t.o. speed {lo * RPM:.0f}-{hi * RPM:.0f} rev/min, "
+    lines.append(f"operating p.t.o. speed {lo * RAD_S_TO_RPM:.0f}-{hi * RAD_S_TO_RPM:.0f} rev/min, "
                  f"margin ±{100 * res.margin:.0f} %")
     lines.append("  order                      /rev  mode  nominal   in band (rev/min)   status")
     for c in res.crossings:
         status = ("IN OPERATING RANGE" if c.in_operating_range
                   else "start-up only" if c.below_operating_range else "above operating")
         lines.append(f"  {c.order:<25s} {c.order_value:6.3g}  {c.mode:4d}  "
-                     f"{c.speed * RPM:7.1f}   {c.speed_low * RPM:7.1f}-{c.speed_high * RPM:7.1f}"
+                     f"{c.speed * RAD_S_TO_RPM:7.1f}   {c.speed_low * RAD_S_TO_RPM:7.1f}-"
+                     f"{c.speed_high * RAD_S_TO_RPM:7.1f}"
                      f"   {status}")
     n = len(res.flagged)
     lines.append(f"{n} crossing(s) inside the operating speed range" if n
@@ -159,10 +160,10 @@ def run(args: argparse.Namespace) -> int:
         plot_campbell(res, args.plot, title=f"{cfg.name}: interference diagram")
     if args.json:
         out: dict[str, Any] = {"driveline": cfg.name, "source": cfg.source, **res.to_dict()}
-        out["operating_rpm"] = [v * RPM for v in res.operating]
+        out["operating_rpm"] = [v * RAD_S_TO_RPM for v in res.operating]
         for c in out["crossings"] + out["flagged"]:
             for key in ("speed", "speed_low", "speed_high"):
-                c[f"{key}_rpm"] = c[key] * RPM
+                c[f"{key}_rpm"] = c[key] * RAD_S_TO_RPM
         if args.plot:
             out["plot"] = str(args.plot)
         print(json.dumps(out, indent=2))

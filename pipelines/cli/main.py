@@ -77,13 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"pipelines.cli.{name}")
-        except ModuleNotFoundError as exc:  # a command whose module is not written yet
-            if exc.name == f"pipelines.cli.{name}":
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(f"pipelines.cli.{name}").register(sub)
     return parser
 
 

@@ -10,8 +10,7 @@ import numpy as np
 
 from sim.errors import ConfigError
 from sim.fleet import CampbellResult
-
-RPM = 60.0 / (2.0 * np.pi)  # rad/s -> rev/min
+from sim.units import RAD_S_TO_RPM
 
 
 def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
@@ -35,7 +34,7 @@ def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
         raise ConfigError(f"output directory {str(out.parent)!r} does not exist",
                           field="--plot")
     band = result.band
-    n_top = result.max_speed * RPM
+    n_top = result.max_speed * RAD_S_TO_RPM
     speed = np.linspace(0.0, result.max_speed, 200)
     fig, ax = plt.subplots(figsize=(8, 5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -48,14 +47,14 @@ def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
         ax.axhline(band.nominal.natural_frequencies[m], color=c, ls="--", lw=1)
         f_top = max(f_top, hi * (1 + result.margin))
     for i, o in enumerate(result.orders):
-        ax.plot(speed * RPM, o.frequency(speed), color="k", lw=1,
+        ax.plot(speed * RAD_S_TO_RPM, o.frequency(speed), color="k", lw=1,
                 ls=("-", "-.", ":", (0, (5, 2)))[i % 4], label=f"{o.name} ({o.order:g}/rev)")
     lo_op, hi_op = result.operating
-    ax.axvspan(lo_op * RPM, max(hi_op, lo_op * 1.002) * RPM, color="tab:red", alpha=0.15,
-               label="operating speeds")
+    ax.axvspan(lo_op * RAD_S_TO_RPM, max(hi_op, lo_op * 1.002) * RAD_S_TO_RPM, color="tab:red",
+               alpha=0.15, label="operating speeds")
     for c in result.flagged:
-        ax.plot(c.speed * RPM, result.orders[[o.name for o in result.orders].index(c.order)]
-                .frequency(c.speed), "rv", ms=8)
+        order = result.orders[[o.name for o in result.orders].index(c.order)]
+        ax.plot(c.speed * RAD_S_TO_RPM, order.frequency(c.speed), "rv", ms=8)
     ax.set_xlim(0, n_top)
     ax.set_ylim(0, 1.6 * f_top)
     ax.set_xlabel("p.t.o. speed (rev/min)")

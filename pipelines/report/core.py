@@ -39,8 +39,8 @@ from pipelines.report import io as W
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline
 from sim.errors import PtoidError
+from sim.units import RAD_S_TO_RPM
 
-RPM = 60.0 / (2.0 * math.pi)
 FILES = ("report.html", "result.json", "cycles.csv", "signals.parquet")
 DrivelineSpec = str | os.PathLike[str] | DrivelineConfig | Driveline | None
 
@@ -427,7 +427,7 @@ def _fleet_dict(fd: A.FleetDiagram | None) -> dict[str, Any] | None:
     d = fd.campbell.to_dict()
     d["source"] = fd.source
     d["note"] = fd.note
-    d["operating_rpm"] = [v * RPM for v in fd.campbell.operating]
+    d["operating_rpm"] = [v * RAD_S_TO_RPM for v in fd.campbell.operating]
     return d
 
 
@@ -514,7 +514,7 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
         body += (f"<p>Operating p.t.o. speed {lo:.0f}–{hi:.0f} rev/min; "
                  + (f'<span class="bad">{len(flagged)} order crossing(s) inside it</span>: '
                     + ", ".join(H.esc(f"{c['order']} (mode {c['mode']}, "
-                                      f"{c['speed'] * RPM:.0f} rev/min)") for c in flagged)
+                                      f"{c['speed'] * RAD_S_TO_RPM:.0f} rev/min)") for c in flagged)
                     if flagged else "no excitation order enters the band at operating speed")
                  + f". <span class=\"meta\">{H.esc(fl['note'])}</span></p>")
     body += fig("natural-frequency") + fig("interference") + fig("frf")

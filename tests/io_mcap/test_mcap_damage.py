@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pipelines.io.frames import RecordingError
-from pipelines.io.mcap_io import mcap_contents, read_mcap
+from pipelines.io.mcap import mcap_contents, read_mcap
 from pipelines.io.mcap_write import blocks, scalars, write_mcap_json
 
 SRC = ["/rig/torque.samples", "/rig/speed.value"]

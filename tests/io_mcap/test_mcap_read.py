@@ -14,7 +14,7 @@ import pytest
 from mcap.reader import make_reader
 
 from pipelines.io.frames import RecordingError
-from pipelines.io.mcap_io import JsonDecoderFactory, mcap_contents, read_mcap
+from pipelines.io.mcap import JsonDecoderFactory, mcap_contents, read_mcap
 from pipelines.io.mcap_write import (
     FLOAT64_MSGDEF,
     JOINT_STATE_MSGDEF,
