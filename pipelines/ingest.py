@@ -21,7 +21,13 @@ import pandas as pd
 
 from ident.signal_table import validate_signal_table
 from pipelines.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
-from pipelines.io.frames import ReadReport, RecordingError, SignalSeries
+from pipelines.io.frames import (
+    FLAG_ERROR,
+    FLAG_NOT_AVAILABLE,
+    ReadReport,
+    RecordingError,
+    SignalSeries,
+)
 from pipelines.resample import anti_alias, check_times, clean_order, resample
 from pipelines.signals import SignalMap, load_signal_map
 from sim.errors import ConfigError
@@ -205,7 +211,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     kind = recording_kind(p)
     series, rep, unknown, absolute = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
-    prepared = []
+    prepared: list[_Prepared] = []
     for ch in smap.channels.values():
         if ch.source not in series:
             raise ConfigError(f"the reader returned no source {ch.source!r}",
@@ -246,20 +252,22 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
                             f"median intervals, longest {checks.longest_gap_ns / 1e9:.3f} s); "
                             "the gaps stay NaN")
         t, v = clean_order(t, v * factor)
-        na = int(np.count_nonzero(np.asarray(flag) == 1)) if flag is not None else 0
-        er = int(np.count_nonzero(np.asarray(flag) == 2)) if flag is not None else 0
-        prepared.append((ch, s, t, v, checks, factor, na, er, sas))
-    torque_like = [x for x in prepared if x[0].name == "torque"] or prepared
-    rate = rate_hz or smap.rate_hz or torque_like[0][4].rate_hz
+        na = int(np.count_nonzero(np.asarray(flag) == FLAG_NOT_AVAILABLE)) if flag is not None \
+            else 0
+        er = int(np.count_nonzero(np.asarray(flag) == FLAG_ERROR)) if flag is not None else 0
+        prepared.append(_Prepared(ch, s, t, v, checks, factor, na, er, sas))
+    torque_like = [x for x in prepared if x.channel.name == "torque"] or prepared
+    rate = rate_hz or smap.rate_hz or torque_like[0].checks.rate_hz
     if not (rate and np.isfinite(rate) and rate > 0):
         raise RecordingError(f"{p}: cannot tell the sample rate; set [resample] rate_hz")
-    t_start = min(int(x[2][0]) for x in prepared)
-    t_end = max(int(x[2][-1]) for x in prepared)
+    t_start = min(int(x.t[0]) for x in prepared)
+    t_end = max(int(x.t[-1]) for x in prepared)
     n = int(np.floor((t_end - t_start) * rate / 1e9)) + 1
     grid = t_start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
     cols: dict[str, np.ndarray] = {"time": (grid - t_start) / 1e9}
     reports = []
-    for ch, s, t, v, checks, factor, na, er, sas in prepared:
+    for x in prepared:
+        ch, s, t, v, checks, factor = x.channel, x.series, x.t, x.v, x.checks, x.factor
         gap = (smap.max_gap_s * 1e9 if smap.max_gap_s is not None
                else GAP_INTERVALS * max(checks.median_interval_ns, 1e9 / rate))
         state = ch.state or s.is_state
@@ -273,7 +281,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         cols[ch.name] = vals
         cols[f"valid_{ch.name}"] = valid
         reports.append(ChannelReport(ch.name, ch.source, ch.unit or s.unit, factor,
-                                     checks.to_dict(), float(np.mean(valid)), na, er, sas))
+                                     checks.to_dict(), float(np.mean(valid)),
+                                     x.n_not_available, x.n_error, x.source_addresses))
     table = pd.DataFrame(cols)
     start_abs = None
     if absolute or rep.start_time_ns is not None:
@@ -283,6 +292,23 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
                           warnings)
     return IngestResult(table, report)
+
+
+@dataclass
+class _Prepared:
+    """One mapped channel between reading and resampling: its source series, the samples
+    (int64 ns, SI values, in time order), the timing checks, the SI factor, the counts of
+    J1939 "not available" and "error" values, the J1939 senders seen."""
+
+    channel: Any
+    series: SignalSeries
+    t: np.ndarray
+    v: np.ndarray
+    checks: Any
+    factor: float
+    n_not_available: int
+    n_error: int
+    source_addresses: list[int]
 
 
 def read_signal_table(path: str | os.PathLike[str],

@@ -75,7 +75,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", required=True, metavar="OUT.json", help="report file")
     p.add_argument("--csv", metavar="CYCLES.csv", help="write one row per cycle")
     p.add_argument("--plot", metavar="F.png", help="histogram, matrix and level crossings")
-    p.set_defaults(func=handler)
+    p.set_defaults(func=run)
 
 
 def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -103,7 +103,7 @@ def _channel(df: pd.DataFrame, name: str, path: Path) -> tuple[np.ndarray, np.nd
     return col.to_numpy(float), time
 
 
-def handler(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ptoid fatigue``; returns the exit code."""
     import numpy as np
 

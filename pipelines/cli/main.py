@@ -2,7 +2,7 @@
 
 Each sub-command lives in its own module of :mod:`pipelines.cli` and exposes
 ``register(subparsers)``, which adds its parser and sets ``func`` to a handler
-``handler(args) -> int``. The handlers are thin: they parse, call the library and print or
+``run(args) -> int``. The handlers are thin: they parse, call the library and print or
 write. User errors (:class:`sim.errors.PtoidError`, ``FileNotFoundError``) are printed as one
 line without a traceback and give exit code 2.
 

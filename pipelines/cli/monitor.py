@@ -50,7 +50,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve ([sn_curve] table) for damage")
     p.add_argument("--dead-after", type=float, default=5.0, metavar="S",
                    help="no frames for this long = dead bus, s (default 5)")
-    p.set_defaults(func=handler)
+    p.set_defaults(func=run)
 
 
 def _curve(path: str) -> F.SNCurve:
@@ -84,7 +84,7 @@ def _summary(res: MonitorResult, where: str, path: Path | None) -> str:
     return text
 
 
-def handler(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ptoid monitor``; returns the exit code."""
     from pipelines.monitor import (
         DeadBusError,

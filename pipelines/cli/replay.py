@@ -46,10 +46,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--loop", action="store_true", help="start again at the end (Ctrl-C stops)")
     p.add_argument("--absolute-times", action="store_true",
                    help="send the file's own timestamps (default: s since the first frame)")
-    p.set_defaults(func=handler)
+    p.set_defaults(func=run)
 
 
-def handler(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ptoid replay``; returns the exit code."""
     from pipelines.monitor import open_bus
     from pipelines.replay import replay

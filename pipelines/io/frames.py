@@ -20,6 +20,11 @@ import numpy as np
 MAX_PAYLOAD = 64
 
 
+#: :attr:`SignalSeries.flag` values (J1939 raw values of a signal's last ranges)
+FLAG_VALID = 0
+FLAG_NOT_AVAILABLE = 1
+FLAG_ERROR = 2
+
 @dataclass
 class FrameTable:
     """CAN frames as columns (one row per frame, in file order).

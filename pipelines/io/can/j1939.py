@@ -16,10 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: :attr:`SignalSeries.flag` values.
-FLAG_VALID = 0
-FLAG_NOT_AVAILABLE = 1
-FLAG_ERROR = 2
+from pipelines.io.frames import FLAG_ERROR, FLAG_NOT_AVAILABLE, FLAG_VALID  # noqa: F401
 
 #: PF values from here on are PDU2 (PS is part of the PGN).
 PDU2_FIRST_PF = 240
