@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import math
 import os
 import shutil
 import socket
@@ -31,9 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from pipelines.batch.files import STATE_DIR, swap_in, write_bytes, write_json
+from pipelines.jsonable import jsonable as clean
 from pipelines.report.io import csv_bytes
 
 #: bump when the job's outputs change meaning: every recording is redone
@@ -67,23 +65,6 @@ def report_available() -> bool:
     return True
 
 
-def clean(x: Any) -> Any:
-    """Plain JSON types; NaN and infinities become None."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return clean(x.tolist())
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.floating | np.integer):
-        return clean(x.item())
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 # --------------------------------------------------------------------------- numba kernels

@@ -32,6 +32,7 @@ from ident.params import IdentificationError
 from ident.result import FitResult
 from pipelines.analyse import DEFAULT_M
 from pipelines.ingest import IngestReport, ingest
+from pipelines.jsonable import jsonable
 from pipelines.report import analysis as A
 from pipelines.report import figures as G
 from pipelines.report import html as H
@@ -49,23 +50,6 @@ class ReportError(PtoidError):
     """The report cannot be made (unreadable recording, unusable output folder)."""
 
 
-def jsonable(x: Any) -> Any:
-    """Plain JSON types; NaN and infinities become None."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.floating | np.integer):
-        return jsonable(x.item())
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 @dataclass
