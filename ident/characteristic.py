@@ -233,6 +233,21 @@ class _Problem:
             yd = yd + e * self.bd
         return y, yd
 
+    def law_twist(self, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The twist the law sees and its rate, rad and rad/s, after :meth:`predict` with
+        the same values: the modelled twist with its segment offsets, less the clutch's
+        engagement memory (overrun models) or the current stuck segment's accumulated slip
+        (slip)."""
+        y, yd = self.twist(v)
+        if self.model == "slip":
+            off = segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
+                                  self.n_sseg)
+            return y + off[self.sseg], yd
+        y = y + _offsets(v, self.n_seg).astype(float)[self.seg]
+        if self.memory:
+            y = y - self.mem
+        return y, yd
+
     def slip_offsets(self, v: dict[str, float]) -> np.ndarray:
         y, yd = self.twist(v)
         return segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
@@ -812,6 +827,10 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     law = full.predict(p).copy()
     pred = law + float(p["torque_offset"].value) if "torque_offset" in p else law
     resid = (full.tq - pred) / sigma
+    ty, tyd = full.law_twist(p.valuesdict())
+    extra["best_fit"] = {"time": full.t.copy(), "torque": full.tq.copy(), "model": pred.copy(),
+                         "twist": np.asarray(ty, dtype=float).copy(),
+                         "twist_rate": np.asarray(tyd, dtype=float).copy()}
 
     # ---- diagnostics and verdict ------------------------------------------------------------
     messages = []

@@ -649,7 +649,8 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
     res = FitResult(model=model, estimator=out.estimator, parameters=pe, success=out.success,
                     message=out.message, fit_percent=fp, aic=out.aic, bic=out.bic,
                     n_data=out.n_data, residual_acf=acf, disengaged=dis, slipping=slip,
-                    candidates=cands, timing_s=timing)
+                    candidates=cands, timing_s=timing,
+                    best_fit=dict(out.extra.get("best_fit", {})))
     worst = min(fp.values()) if fp else float("nan")
     if res.success and np.isfinite(worst) and worst < ADEQUATE_FIT_PERCENT:
         res.success = False

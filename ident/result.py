@@ -156,10 +156,90 @@ class FitResult:
     damping_ratio_ci95: list[tuple[float, float] | None] = field(default_factory=list)
     #: what the fit did to the record on its own (gaps split, skew corrected, ...)
     notes: list[str] = field(default_factory=list)
+    #: the fit on its own samples (characteristic estimator; empty otherwise): ``time`` s,
+    #: measured ``torque`` and ``model`` torque N·m, and the ``twist`` (rad) and
+    #: ``twist_rate`` (rad/s) the law saw — skew corrected, with the drift spline, the
+    #: segment offsets and the clutch's memory or the accumulated slip taken out. Not in
+    #: :meth:`to_dict` (tens of thousands of samples).
+    best_fit: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def value(self, name: str) -> float:
         """A parameter's value (SI)."""
         return self.parameters[name].value
+
+    def law(self, twist: np.ndarray, twist_rate: np.ndarray | None = None) -> np.ndarray:
+        """The fitted torque law T(y, ẏ), N·m, at twists ``twist`` (rad, in the law's own
+        coordinates as in :attr:`best_fit`) and rates ``twist_rate`` (rad/s; default 0: the
+        static characteristic). The fitted torque offset is included; for the slip model
+        the stuck law clipped at ±slip torque."""
+        from ident.laws import torque_law
+
+        y = np.asarray(twist, dtype=float)
+        yd = np.zeros_like(y) if twist_rate is None else np.asarray(twist_rate, dtype=float)
+        p = {k: v.value for k, v in self.parameters.items()}
+
+        def get(name: str, default: float) -> float:
+            v = p.get(name, default)
+            return float(v) if v is not None and math.isfinite(v) else default
+
+        ts = get("slip_torque", math.inf)
+        law = "linear" if self.model == "slip" else self.model
+        out = torque_law(law, y, yd, k=get("k", math.nan), c=get("c", 0.0),
+                         backlash=get("backlash", 0.0), freeplay=get("freeplay", 0.0),
+                         k1=get("k1", 0.0))
+        if self.model == "slip":
+            out = np.clip(out, -ts, ts)
+        return out + get("torque_offset", 0.0)
+
+    def plot(self, ax: Any = None, max_points: int = 20_000) -> Any:
+        """The torque–twist characteristic: the measured torque against the twist the law
+        saw (:attr:`best_fit`, at most ``max_points`` of them) and the fitted static law.
+        Returns the matplotlib Axes (a new figure's when ``ax`` is None)."""
+        if not self.best_fit:
+            raise ValueError("this fit has no characteristic trace (best_fit is empty: the "
+                             "dynamic estimator fits the time response)")
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(6.0, 4.0)).subplots()
+        y, tq = self.best_fit["twist"], self.best_fit["torque"]
+        step = max(1, y.size // max_points)
+        ax.plot(y[::step], tq[::step], ".", ms=1.5, alpha=0.4, color="tab:blue",
+                label="measured")
+        grid = np.linspace(float(np.min(y)), float(np.max(y)), 400)
+        ax.plot(grid, self.law(grid), color="tab:red", lw=1.5, label=f"{self.model} law, ẏ = 0")
+        ax.set_xlabel("twist y (rad)")
+        ax.set_ylabel("torque T (N·m)")
+        ax.set_title(f"{self.model}: torque against twist")
+        ax.legend(loc="best", fontsize=8)
+        return ax
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the model, its verdict, the parameters with their 95 %
+        intervals and the natural frequency."""
+        from html import escape
+
+        def num(v: float | None) -> str:
+            return "—" if v is None or not math.isfinite(v) else f"{v:.6g}"
+
+        verdict = ("reliable" if self.success and self.reliable
+                   else "unreliable" if self.success else "not successful")
+        rows = "".join(
+            f"<tr><td>{escape(n)}</td><td>{num(p.value)}</td><td>{num(p.stderr)}</td>"
+            f"<td>{'[' + num(p.ci95[0]) + ', ' + num(p.ci95[1]) + ']' if p.ci95 else '—'}</td>"
+            f"<td>{escape(p.unit)}</td><td>{'' if p.vary else 'fixed'}</td></tr>"
+            for n, p in self.parameters.items())
+        fn = ""
+        if self.natural_frequencies:
+            ci = self.natural_frequency_ci95[0] if self.natural_frequency_ci95 else None
+            fn = (f"<p>natural frequency {num(self.natural_frequencies[0])} Hz"
+                  + (f", 95 %: [{num(ci[0])}, {num(ci[1])}]" if ci else "") + "</p>")
+        warn = "".join(f"<li>{escape(w)}</li>" for w in self.warnings)
+        return (f"<div><b>ptoid fit: {escape(self.model)}</b> ({escape(self.estimator)}, "
+                f"{verdict}; fit {num(next(iter(self.fit_percent.values()), None))} %)"
+                "<table><tr><th>parameter</th><th>value</th><th>stderr</th><th>95 %</th>"
+                f"<th>unit</th><th></th></tr>{rows}</table>{fn}"
+                + (f"<ul>{warn}</ul>" if warn else "") + "</div>")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (NaN → None)."""

@@ -121,6 +121,10 @@ def _best_offset(law: str, y: np.ndarray, yd: np.ndarray, torque: np.ndarray,
 def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     """Twist, model torque and state masks of the fitted model on the record.
 
+    A characteristic fit brings its own trace (:attr:`ident.result.FitResult.best_fit`: the
+    twist the law saw, with the drift spline, skew, offsets and clutch memory, and the
+    model torque): it is drawn as it is, and the static curve is :meth:`FitResult.law`.
+
     The twist is reconstructed as the estimators do (:func:`ident.twist.reconstruct_twist`,
     NaN runs split into segments) and shifted by the fitted ``twist_offset[_i]`` and
     ``twist_drift``; a fit without offsets (the dynamic fit keeps its initial twists to
@@ -130,6 +134,8 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     from ident.laws import torque_law
     from ident.twist import reconstruct_twist
 
+    if fit is not None and fit.best_fit and "k" in fit.parameters:
+        return _trace_of_fit(table, fit)
     rec = reconstruct_twist(table, nan_policy="omit", name="report")
     n = rec.time.size
     nan = np.full(n, np.nan)
@@ -175,6 +181,30 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     if model == "slip":
         ct = np.clip(ct, -kw["slip_torque"], kw["slip_torque"])
     return ModelTrace(rec.time, rec.torque, y, pred, dis, slip, cy, ct, rec.source)
+
+
+def _trace_of_fit(table: pd.DataFrame, fit: FitResult) -> ModelTrace:
+    """:func:`model_trace` from the fit's own evaluation (no law re-implemented here)."""
+    bf = fit.best_fit
+    t, tq, y, pred = bf["time"], bf["torque"], bf["twist"], bf["model"]
+    n = t.size
+    none = np.zeros(n, dtype=bool)
+    span = float(np.ptp(tq)) if n else 1.0
+    off = _value(fit, "torque_offset", 0.0)
+    dis = (np.abs(pred - off) <= 1e-9 * max(span, 1.0)) if fit.model in (
+        "overrun", "freeplay-overrun", "backlash") else none
+    slip = none
+    ts = _value(fit, "slip_torque", math.inf)
+    if fit.model == "slip" and math.isfinite(ts):
+        from ident.char_start import noise_scale
+
+        sigma = float(noise_scale(tq))
+        slip = np.abs(tq) >= ts - 4.0 * max(sigma, 1e-9)
+    lo, hi = (float(np.nanmin(y)), float(np.nanmax(y))) if n else (-1.0, 1.0)
+    pad = 0.05 * (hi - lo if hi > lo else 1.0)
+    cy = np.linspace(lo - pad, hi + pad, 400)
+    source = "angles" if {"angle_in", "angle_out"} <= set(table.columns) else "speeds"
+    return ModelTrace(t, tq, y, pred, dis, slip, cy, fit.law(cy), source)
 
 
 # -- frequency responses ----------------------------------------------------------------------
