@@ -198,7 +198,7 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
     ``n_eq`` = duration in s (1 Hz DEL, as ``ptoid fatigue``) and, given an S-N curve TOML
     (``ptoid fatigue --sn`` format), Miner damage."""
     from ident import fatigue as F
-    from pipelines.fatigue_files import FatigueInputError, load_sn_curve
+    from pipelines.fatigue_files import load_sn_curve, miner_damage_of
 
     torque = table[channel].to_numpy(dtype=float)
     time = table["time"].to_numpy(dtype=float)
@@ -226,12 +226,6 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
     }
     if sn is not None:
         curve, dmg = load_sn_curve(sn)
-        try:
-            d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
-                               mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),
-                               symmetric=bool(dmg.get("symmetric", False)))
-        except ValueError as exc:
-            raise FatigueInputError(f"{sn}: {exc}") from None
-        out["damage"] = d.to_dict()
+        out["damage"] = miner_damage_of(cycles, curve, dmg, str(sn))
         out["sn_curve"] = str(sn)
     return FatigueSummary(cycles, out, notes)

@@ -37,6 +37,21 @@ def load_sn_curve(path: str) -> tuple[F.SNCurve, dict[str, Any]]:
     return curve, dmg
 
 
+def miner_damage_of(cycles: F.Cycles, curve: F.SNCurve, options: dict[str, Any],
+                    source: str) -> dict[str, Any]:
+    """Miner damage of ``cycles`` on an S-N curve read by :func:`load_sn_curve` (its
+    ``[damage]`` ``options``), JSON-ready; a curve the cycles cannot use raises
+    :class:`FatigueInputError` naming ``source``."""
+    try:
+        d = F.miner_damage(cycles, curve, miner=options.get("miner"),
+                           mean_stress=options.get("mean_stress"),
+                           ultimate=options.get("ultimate"),
+                           symmetric=bool(options.get("symmetric", False)))
+    except ValueError as exc:
+        raise FatigueInputError(f"{source}: {exc}") from None
+    return d.to_dict()  # type: ignore[no-any-return]
+
+
 def plot_fatigue(path: str, cycles: F.Cycles, bins: int) -> None:
     """Write the range histogram, from-to matrix and level crossings as one PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg

@@ -109,7 +109,12 @@ def run(args: argparse.Namespace) -> int:
 
     from ident import fatigue as F
     from pipelines.analyse import read
-    from pipelines.fatigue_files import FatigueInputError, load_sn_curve, plot_fatigue
+    from pipelines.fatigue_files import (
+        FatigueInputError,
+        load_sn_curve,
+        miner_damage_of,
+        plot_fatigue,
+    )
 
     path = Path(args.input)
     try:
@@ -162,13 +167,7 @@ def run(args: argparse.Namespace) -> int:
         "range_histogram": F.range_histogram(cycles, nbins=args.bins).to_dict(),
     }
     if curve is not None:
-        try:
-            d = F.miner_damage(cycles, curve, miner=dmg.get("miner"),
-                               mean_stress=dmg.get("mean_stress"), ultimate=dmg.get("ultimate"),
-                               symmetric=bool(dmg.get("symmetric", False)))
-        except ValueError as exc:
-            raise FatigueInputError(f"{args.sn}: {exc}") from None
-        report["damage"] = d.to_dict()
+        report["damage"] = miner_damage_of(cycles, curve, dmg, str(args.sn))
     Path(args.json).write_text(json.dumps(report, indent=2))
     if args.csv:
         cycles.to_frame().to_csv(args.csv, index=False)
