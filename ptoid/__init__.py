@@ -27,20 +27,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-#: version when the package metadata is not available (a source tree not installed)
-FALLBACK_VERSION = "0.1.0"
+from pipelines.version import version
 
-
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ptoid")
-    except PackageNotFoundError:
-        return FALLBACK_VERSION
-
-
-__version__ = _version()
+__version__ = version()
 
 #: public name → (module, attribute)
 _NAMES: dict[str, tuple[str, str]] = {

@@ -21,7 +21,7 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
-from ptoid import FALLBACK_VERSION  # noqa: F401  (the one source of the version: ptoid)
+from pipelines.version import FALLBACK_VERSION, version  # noqa: F401  (re-exported)
 from sim.errors import PtoidError
 
 #: Sub-command modules, in the order ``ptoid --help`` lists them.
@@ -43,14 +43,6 @@ COMMANDS: tuple[str, ...] = (
     "batch",
     "regress",
 )
-
-
-def version() -> str:
-    """The installed version of ptoid (package metadata), else :data:`FALLBACK_VERSION`:
-    ``ptoid.__version__``."""
-    from ptoid import __version__
-
-    return __version__
 
 
 class _VersionAction(argparse.Action):
