@@ -1,5 +1,6 @@
-"""The layers hold (issue 10, "Must show"): ``sim`` ← ``ident`` ← ``pipelines`` one way, even
-through imports inside functions, and no circle among the modules' top-level imports.
+"""The layers hold (issue 10, "Must show"): ``sim`` ← ``ident`` ← ``pipelines`` one way, and
+no circle among the modules' imports, both counting the imports inside functions (a lazy
+import hides a circle from the interpreter, not from the design).
 
 The import graph is read from the sources with :mod:`ast` (nothing is imported): every
 ``import``/``from … import`` outside ``if TYPE_CHECKING:`` blocks, relative imports resolved,
@@ -92,9 +93,9 @@ def test_no_import_circles() -> None:
     # edges to the imported module (a module's own ancestors excluded: importing a.b.c
     # runs a and a.b first, which is not a circle through c)
     edges: dict[str, set[str]] = {}
-    for m, (top, _every) in GRAPH.items():
+    for m, (_top, every) in GRAPH.items():
         ancestors = {".".join(m.split(".")[:i]) for i in range(1, m.count(".") + 1)}
-        edges[m] = {t for t in top if t in MODULES and t != m and t not in ancestors}
+        edges[m] = {t for t in every if t in MODULES and t != m and t not in ancestors}
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
