@@ -2,7 +2,7 @@
 
 ``ident.fit(table, ...)`` is the public entry (the function :func:`ident.fit.fit`) and
 ``ident.FitResult`` its result. Both are imported on first use, so that ``import ident`` or
-``from ident.params import MODELS`` does not pay for lmfit and scipy.
+``from ident.models import MODELS`` does not pay for lmfit and scipy.
 
 ``ident.fit`` names both the submodule and the function; as before, the attribute is always
 the function (``from ident.fit import fit`` and ``importlib.import_module("ident.fit")`` give

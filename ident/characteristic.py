@@ -79,8 +79,10 @@ from scipy.signal import savgol_filter
 
 from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
 from ident.drift import DEFAULT_TAU
+from ident.errors import IdentificationError
+from ident.estimator import EstimatorOutput
 from ident.laws import LAW_CODES, residual_kernel, slip_stick_law
-from ident.params import MODELS, EstimatorOutput, IdentificationError
+from ident.models import MODELS
 from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
 
@@ -113,7 +115,7 @@ def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool 
     Parameters
     ----------
     model : str
-        A key of :data:`ident.params.MODELS`.
+        A key of :data:`ident.models.MODELS`.
     n_segments : int
         Finite segments of the record; segments after the first get ``twist_offset_<i>``.
     twist_from_angles : bool
@@ -510,7 +512,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         Signal table: ``time`` (s), ``torque`` (N·m), ``speed_in``/``speed_out`` (rad/s) and/or
         ``angle_in``/``angle_out`` (rad).
     model : str
-        A key of :data:`ident.params.MODELS`.
+        A key of :data:`ident.models.MODELS`.
     params : lmfit.Parameters, optional
         Overrides (by name: ``k`` N·m/rad, ``c`` N·m·s/rad, ``backlash``/``freeplay`` rad,
         ``slip_torque`` N·m, ``k1`` N·m/rad², ``twist_offset`` rad, ``twist_drift`` rad/s,

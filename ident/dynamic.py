@@ -47,7 +47,10 @@ import numpy as np
 import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 
+from ident.errors import IdentificationError
+from ident.estimator import EstimatorOutput
 from ident.lm import BlockJacobian, NormalEquations, covariance_blocks, levenberg_marquardt
+from ident.models import MODELS
 from ident.output_error import (
     COL_ENGAGED,
     COL_MODE,
@@ -56,7 +59,6 @@ from ident.output_error import (
     Channels,
     OutputErrorProblem,
 )
-from ident.params import MODELS, EstimatorOutput, IdentificationError
 from ident.segments import default_segment_s, derivative, noise_level, smooth, split
 from ident.signal_table import SignalTableError, validate_signal_table
 from sim.driveline import Driveline
@@ -374,7 +376,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
         and at least one measured input torque, ``load_torque`` and/or ``drive_torque``
         (N·m, referred to the p.t.o. shaft).
     model : str
-        A key of :data:`ident.params.MODELS`.
+        A key of :data:`ident.models.MODELS`.
     driveline : Driveline, optional
         Known values: a two-inertia driveline whose referred inertias are taken as known
         (fixed; override with ``params``), whose shaft values seed the start values, and

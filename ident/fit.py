@@ -22,8 +22,10 @@ import pandas as pd
 from ident._parallel import parallel_map
 from ident._threads import threadpool_limits
 from ident.drift import DEFAULT_TAU
+from ident.errors import IdentificationError
+from ident.estimator import EstimatorOutput
 from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
-from ident.params import MODELS, EstimatorOutput, IdentificationError
+from ident.models import MODELS
 from ident.result import (
     Z95,
     EventStats,

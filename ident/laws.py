@@ -150,7 +150,7 @@ def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
     Parameters
     ----------
     model : str
-        A key of :data:`LAW_CODES` (the models of :data:`ident.params.MODELS`).
+        A key of :data:`LAW_CODES` (the models of :data:`ident.models.MODELS`).
     y : ndarray
         Twist, rad (for ``slip``: relative to the current stuck segment).
     yd : ndarray

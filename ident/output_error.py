@@ -99,7 +99,7 @@ class OutputErrorProblem:
     ch : Channels
         The record.
     model : str
-        Candidate model (a key of :data:`ident.params.MODELS`).
+        Candidate model (a key of :data:`ident.models.MODELS`).
     segments : sequence of Segment
         Shooting segments covering the record.
     sigma : dict of str → float

@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ident.params import EstimatorOutput, unit_of
+from ident.estimator import EstimatorOutput
+from ident.models import unit_of
 
 Z95 = 1.959963984540054
 

@@ -24,7 +24,7 @@ import pandas as pd
 from scipy import signal
 from scipy.optimize import least_squares
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.signal_table import validate_signal_table
 
 

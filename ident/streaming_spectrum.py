@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.spectral import SpectralEstimate, output_only
 
 

@@ -28,7 +28,7 @@ otherwise bias the damper torque). An optional zero-phase low-pass filter can be
 the torque and to the speed difference together, so that both see the same phase and gain.
 
 NaN runs: with ``nan_policy="raise"`` a non-finite value raises an
-:class:`~ident.params.IdentificationError` naming the time span of the first NaN run; with
+:class:`~ident.errors.IdentificationError` naming the time span of the first NaN run; with
 ``"omit"`` the record is split at every NaN run into finite segments, each with its own
 integration start (so its own ``twist_offset``), and the NaN samples are dropped.
 """
@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.signal_table import validate_signal_table
 
 TwistSource = Literal["auto", "angles", "speeds"]

@@ -129,7 +129,7 @@ def analyse(recording: str | os.PathLike[str], signals: Any = None, *,
     driveline : Driveline, optional
         Known inertias for the fit.
     model : str
-        ``"auto"`` or one of :data:`ident.params.MODELS`.
+        ``"auto"`` or one of :data:`ident.models.MODELS`.
     fit, fatigue : bool
         Which steps to run.
     raise_fit_errors : bool
@@ -158,7 +158,7 @@ def analyse_table(table: pd.DataFrame, report: IngestReport | None = None, *,
                   raise_fit_errors: bool = False, m: tuple[float, ...] = DEFAULT_M,
                   sn: str | os.PathLike[str] | None = None, **fit_options: Any) -> Analysis:
     """:func:`analyse` on a signal table already read (``report``: its ingest report)."""
-    from ident.params import IdentificationError
+    from ident.errors import IdentificationError
     from sim.errors import PtoidError
 
     notes = [f"ingest: {w}" for w in report.warnings] if report is not None else []

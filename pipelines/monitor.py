@@ -51,7 +51,7 @@ from typing import IO, Any
 import numpy as np
 
 from ident import fatigue as F
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.signal_table import SignalTableError
 from ident.streaming_spectrum import SlidingSpectrum
 from pipelines.io.can.dbc import CanDecoder

@@ -479,7 +479,7 @@ def judge(cr: CaseResult, overrides: Mapping[str, Tolerance],
 def run_case(rec: Path, refs: list[Reference], overrides: Mapping[str, Tolerance],
              defaults: Mapping[str, Tolerance], signals: str | None = None) -> CaseResult:
     """Fit one recording and compare it with ``refs``."""
-    from ident.params import IdentificationError
+    from ident.errors import IdentificationError
 
     t0 = time.perf_counter()
     cr = CaseResult(rec, refs, notes=[n for r in refs for n in r.notes])

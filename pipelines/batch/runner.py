@@ -197,7 +197,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
         raise BatchError("the report job needs pipelines.report, which is not installed")
     if workers is not None and workers < 0:
         raise BatchError("--workers must be 0 (in this process) or more")
-    from ident.params import MODELS  # noqa: PLC0415 - light module
+    from ident.models import MODELS
 
     if model != "auto" and model not in MODELS:
         raise BatchError(f"unknown model {model!r}; choose auto or one of {', '.join(MODELS)}")

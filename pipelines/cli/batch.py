@@ -13,7 +13,7 @@ import argparse
 import sys
 from typing import Any
 
-from pipelines.cli._choices import MODELS  # = ident.params.MODELS, light
+from pipelines.cli._choices import MODELS  # = ident.models.MODELS, light
 
 
 def register(subparsers: Any) -> None:

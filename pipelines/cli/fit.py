@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 
 def register(subparsers: Any) -> None:
     """Add the ``fit`` sub-command."""
-    from pipelines.cli._choices import MODELS  # = ident.params.MODELS (a light module)
+    from pipelines.cli._choices import MODELS  # = ident.models.MODELS (a light module)
 
     p = subparsers.add_parser(
         "fit", help="identify stiffness, damping, backlash, overrun and slip from a recording",
@@ -62,7 +62,7 @@ def register(subparsers: Any) -> None:
 def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
     import lmfit
 
-    from ident.params import PARAMETERS
+    from ident.models import PARAMETERS
 
     if not fix and not bound:
         return None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from pipelines.cli._choices import MODELS  # = ident.params.MODELS, light
+from pipelines.cli._choices import MODELS  # = ident.models.MODELS, light
 from sim.errors import ConfigError
 
 

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ident.errors import IdentificationError
 from ident.fit import fitted_driveline
-from ident.params import IdentificationError
 from ident.result import FitResult
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline

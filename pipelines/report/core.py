@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.result import FitResult
 from pipelines.analyse import DEFAULT_M
 from pipelines.ingest import IngestReport, ingest
@@ -254,7 +254,7 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
     driveline : path, preset name, DrivelineConfig or Driveline, optional
         Known inertias for the fit and, if it has a ``[fleet]`` table, the fleet band.
     model : str
-        ``"auto"`` (BIC selection) or one model of :data:`ident.params.MODELS`.
+        ``"auto"`` (BIC selection) or one model of :data:`ident.models.MODELS`.
     sn : path, optional
         S-N curve TOML (``ptoid fatigue --sn`` format) for the Miner damage.
     m : tuple of float

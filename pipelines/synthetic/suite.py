@@ -4,7 +4,7 @@ Each case is a Table 1-like two-inertia driveline (referred values) with one ele
 excited by a harmonic load near resonance plus band-limited random load, recorded through the
 whole chain (simulate → BLF or MCAP with sensor noise, quantisation, jitter and dropped
 frames). Used by ``tests/ident_suite`` and ``benchmarks/bench_suite.py``; the truth is in
-each case's ``truth`` dict (names of :mod:`ident.params`).
+each case's ``truth`` dict (names of :mod:`ident.models`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class SuiteCase:
     name : str
         Case name (also the file stem).
     model : str
-        The true element set (a key of :data:`ident.params.MODELS`).
+        The true element set (a key of :data:`ident.models.MODELS`).
     shaft : dict
         Driveline-TOML shaft entries (elements) besides k and c.
     k, c : float

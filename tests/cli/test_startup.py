@@ -104,14 +104,14 @@ def test_version_imports_nothing_heavy() -> None:
 
 
 def test_light_choices_equal_the_library() -> None:
-    from ident.params import MODELS
+    from ident.models import MODELS
     from pipelines.cli import _choices
 
     assert list(_choices.MODELS) == list(MODELS)
 
 
 def test_fit_option_choices_are_the_models() -> None:
-    from ident.params import MODELS
+    from ident.models import MODELS
     from pipelines.cli.main import build_parser
 
     sub = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]

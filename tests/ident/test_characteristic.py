@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from ident.characteristic import fit_characteristic
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from ident.dynamic import fit_dynamic
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from sim import paper
 from sim.elements import Backlash, FreePlay, Overrun, SlipClutch
 from sim.excitation import Constant, Excitation, RandomBand

@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from ident.errors import IdentificationError
 from ident.fit import fit
-from ident.params import IdentificationError
 from sim import paper
 from sim.excitation import Constant, RandomBand
 from sim.simulate import simulate

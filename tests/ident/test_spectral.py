@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.spectral import h1_modal, output_only
 from sim import paper
 from sim.excitation import Constant, RandomBand

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ident.params import IdentificationError
+from ident.errors import IdentificationError
 from ident.twist import integrate_trapezoid, reconstruct_twist
 
 
