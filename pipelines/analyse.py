@@ -16,7 +16,9 @@ jobs and their warm-up, ``ptoid regress``. They all call :func:`analyse` (a reco
 
 from __future__ import annotations
 
+import logging
 import os
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +35,8 @@ if TYPE_CHECKING:
     from ident.result import FitResult
     from pipelines.ingest import IngestReport
     from sim.driveline import Driveline
+
+LOG = logging.getLogger("ptoid.analyse")
 
 #: Wöhler exponents of the damage-equivalent loads reported by default
 DEFAULT_M: tuple[float, ...] = (3.0, 5.0, 8.0)
@@ -146,7 +150,11 @@ def analyse(recording: str | os.PathLike[str], signals: Any = None, *,
     -------
     Analysis
     """
+    t0 = time.perf_counter()
     table, report = read(recording, signals)
+    LOG.info("read %s: %d rows%s in %.2f s", recording, len(table),
+             f" at {report.rate_hz:g} Hz" if report is not None else "",
+             time.perf_counter() - t0)
     return analyse_table(table, report, recording=str(recording), driveline=driveline,
                          model=model, fit=fit, fatigue=fatigue,
                          raise_fit_errors=raise_fit_errors, m=m, sn=sn, **fit_options)
@@ -167,11 +175,17 @@ def analyse_table(table: pd.DataFrame, report: IngestReport | None = None, *,
         notes.append(f"fit on samples {a}..{len(table) - b - 1}: {a} leading and {b} trailing "
                      "sample(s) where a channel had not started dropped")
     out = Analysis(str(recording), table, report, work, (a, b), notes=notes)
+    if report is not None:
+        for w in report.warnings:
+            LOG.debug("ingest: %s", w)
     if fit:
         from ident.fit import fit as run_fit
 
+        t0 = time.perf_counter()
         try:
             out.fit = run_fit(work, model, driveline=driveline, **fit_options)
+            LOG.info("fit: %s in %.2f s (%s)", out.fit.model, time.perf_counter() - t0,
+                     ", ".join(f"{k} {v:.2f} s" for k, v in out.fit.timing_s.items()))
         except (IdentificationError, PtoidError) as exc:
             if raise_fit_errors:
                 raise
@@ -185,9 +199,12 @@ def analyse_table(table: pd.DataFrame, report: IngestReport | None = None, *,
             notes += [f"fit unreliable: {w}" for w in res.warnings if res.success]
             notes += [f"fit: {n}" for n in res.notes]
     if fatigue:
+        t0 = time.perf_counter()
         out.fatigue = fatigue_summary(table, m=tuple(m),
                                       sn=None if sn is None else os.fspath(sn))
         notes += out.fatigue.warnings
+        LOG.info("fatigue: %g cycles in %.2f s", out.fatigue.summary["total_count"],
+                 time.perf_counter() - t0)
     return out
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 import warnings
 from collections.abc import Sequence
@@ -67,10 +68,38 @@ def build_parser() -> argparse.ArgumentParser:
         description="Torsional dynamics of tractor and machine p.t.o. drivelines.",
     )
     parser.add_argument("--version", action=_VersionAction)
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="say what each step did and how long it took (-vv: more)")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no warnings on stderr, only errors (results still print)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"pipelines.cli.{name}").register(sub)
     return parser
+
+
+class _StderrHandler(logging.StreamHandler):  # type: ignore[type-arg]
+    """Writes to whatever ``sys.stderr`` is at the time (a test's capture, a redirect)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+
+def _logging(verbose: int, quiet: bool) -> None:
+    """The ``ptoid`` logger on stderr: warnings by default, ``-v`` steps and times,
+    ``-vv`` details, ``-q`` errors only."""
+    level = (logging.ERROR if quiet else logging.WARNING if verbose == 0
+             else logging.INFO if verbose == 1 else logging.DEBUG)
+    log = logging.getLogger("ptoid")
+    log.setLevel(level)
+    if not any(isinstance(h, _StderrHandler) for h in log.handlers):
+        h = _StderrHandler()
+        h.setFormatter(logging.Formatter("ptoid: %(message)s"))
+        log.addHandler(h)
+    log.propagate = False
+    if quiet:
+        warnings.simplefilter("ignore")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -80,6 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.filterwarnings("ignore", category=RuntimeWarning, module="lmfit")
     parser = build_parser()
     args = parser.parse_args(argv)
+    _logging(args.verbose, args.quiet)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -159,3 +159,22 @@ def test_modal_loads_neither_numba_nor_pandas() -> None:
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             "    assert main(['modal', '--preset', 'table1-540', '--json']) == 0\n")
     assert set(_heavy_after(code)) <= {"numpy", "scipy"}
+
+
+def test_verbose_and_quiet(capsys) -> None:  # type: ignore[no-untyped-def]
+    """``-v`` says what each step did and how long it took on stderr; by default and with
+    ``-q`` it does not; the results on stdout are the same."""
+    from pipelines.cli.main import main
+
+    rec = str(Path(__file__).resolve().parents[2] / "data" / "synthetic" / "linear.blf")
+    outs = {}
+    for flag in ("-v", None, "-q"):
+        argv = ([flag] if flag else []) + ["fit", rec, "--no-operating-point"]
+        rc = main(argv)
+        cap = capsys.readouterr()
+        outs[flag] = (rc, cap.out, cap.err)
+    assert "ptoid: read " in outs["-v"][2] and "ptoid: fit: linear in " in outs["-v"][2]
+    assert "ptoid: fit:" not in outs[None][2] and outs["-q"][2] == ""
+    assert outs["-v"][0] == outs[None][0] == outs["-q"][0]
+    strip = [o[1].split("[[Model selection]]")[0] for o in outs.values()]
+    assert strip[0].count("[[Parameters]]") == 1
