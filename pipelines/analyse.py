@@ -208,6 +208,36 @@ def analyse_table(table: pd.DataFrame, report: IngestReport | None = None, *,
     return out
 
 
+def fit_row(fit: FitResult | None, data_estimate: dict[str, Any] | None = None,
+            **front: Any) -> dict[str, Any]:
+    """The fit as one flat summary row (``ptoid batch``'s ``summary.csv``): the ``front``
+    columns first, then model, estimator, success, message, fit %, ``param_<name>`` with
+    its stderr and 95 % interval, and the natural frequencies (model, operating point,
+    data; ``data_estimate`` default the fit's own)."""
+    f = fit
+    d = dict(f.data_estimate if f is not None else {}) if data_estimate is None \
+        else data_estimate
+    row: dict[str, Any] = dict(front)
+    row.update({
+        "model": f.model if f else None, "estimator": f.estimator if f else None,
+        "success": bool(f.success) if f else False,
+        "message": f.message if f else None,
+        "fit_percent": next(iter(f.fit_percent.values()), None) if f else None})
+    if f is not None:
+        for name, p in f.parameters.items():
+            row[f"param_{name}"] = p.value
+            row[f"param_{name}_stderr"] = p.stderr
+            row[f"param_{name}_ci_low"] = p.ci95[0] if p.ci95 else None
+            row[f"param_{name}_ci_high"] = p.ci95[1] if p.ci95 else None
+    nf = f.natural_frequencies if f else []
+    zr = f.damping_ratios if f else []
+    row.update({"fn_model_hz": nf[0] if nf else None, "zeta_model": zr[0] if zr else None,
+                "fn_effective_hz": f.effective_resonance if f else None,
+                "fn_data_hz": d.get("natural_frequency_hz"),
+                "zeta_data": d.get("damping_ratio"), "data_method": d.get("method")})
+    return row
+
+
 def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
                     m: tuple[float, ...] = DEFAULT_M, sn: str | None = None,
                     bins: int = 32) -> FatigueSummary:

@@ -147,31 +147,9 @@ def warm_info() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- the job
-def _fit_row(fit: Any) -> dict[str, Any]:
-    row: dict[str, Any] = {
-        "model": fit.model if fit else None, "estimator": fit.estimator if fit else None,
-        "success": bool(fit.success) if fit else False,
-        "message": fit.message if fit else None,
-        "fit_percent": next(iter(fit.fit_percent.values()), None) if fit else None}
-    if fit is not None:
-        for name, p in fit.parameters.items():
-            row[f"param_{name}"] = p.value
-            row[f"param_{name}_stderr"] = p.stderr
-            row[f"param_{name}_ci_low"] = p.ci95[0] if p.ci95 else None
-            row[f"param_{name}_ci_high"] = p.ci95[1] if p.ci95 else None
-    nf = fit.natural_frequencies if fit else []
-    zr = fit.damping_ratios if fit else []
-    d = fit.data_estimate if fit else {}
-    row.update({"fn_model_hz": nf[0] if nf else None, "zeta_model": zr[0] if zr else None,
-                "fn_effective_hz": fit.effective_resonance if fit else None,
-                "fn_data_hz": d.get("natural_frequency_hz"),
-                "zeta_data": d.get("damping_ratio"), "data_method": d.get("method")})
-    return row
-
-
 def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
     """ingest → fit → fatigue → result.json + cycles.csv (no figures)."""
-    from pipelines.analyse import analyse_table, fatigue_summary
+    from pipelines.analyse import analyse_table, fatigue_summary, fit_row
     from pipelines.ingest import ingest
     from sim.errors import PtoidError
 
@@ -194,7 +172,7 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
     cycles, fat = fz.cycles, fz.summary
     duration = float(fat["duration_s"])
     t3 = time.perf_counter()
-    row = {"file": spec.recording, "model_requested": spec.model, **_fit_row(fit),
+    row = {**fit_row(fit, file=spec.recording, model_requested=spec.model),
            "fit_error": fit_error, "duration_s": duration, "samples": int(len(table)),
            "rate_hz": ing.report.rate_hz, "cycles_total": fat["total_count"],
            "cycle_records": fat["n_cycle_records"], "max_range_Nm": fat["max_range_Nm"]}

@@ -115,29 +115,13 @@ class ReportResult:
         ``damage`` (None without an S-N curve), ``fleet_low_hz``, ``fleet_high_hz``,
         ``fleet_flagged``, ``n_warnings``.
         """
-        f = self.fit
-        row: dict[str, Any] = {
-            "file": self.recording, "report": str(self.files.get("report.html", "")),
-            "model_requested": self.model_requested,
-            "model": f.model if f else None, "estimator": f.estimator if f else None,
-            "success": bool(f.success) if f else False, "fit_error": self.fit_error,
-            "message": f.message if f else None,
-            "fit_percent": (next(iter(f.fit_percent.values()), None) if f else None),
-        }
-        if f is not None:
-            for name, p in f.parameters.items():
-                row[f"param_{name}"] = p.value
-                row[f"param_{name}_stderr"] = p.stderr
-                row[f"param_{name}_ci_low"] = p.ci95[0] if p.ci95 else None
-                row[f"param_{name}_ci_high"] = p.ci95[1] if p.ci95 else None
-        nf = f.natural_frequencies if f else []
-        zr = f.damping_ratios if f else []
-        d = self.data_estimate
+        from pipelines.analyse import fit_row
+
+        row = fit_row(self.fit, self.data_estimate, file=self.recording,
+                      report=str(self.files.get("report.html", "")),
+                      model_requested=self.model_requested)
+        row["fit_error"] = self.fit_error
         row.update({
-            "fn_model_hz": nf[0] if nf else None, "zeta_model": zr[0] if zr else None,
-            "fn_effective_hz": f.effective_resonance if f else None,
-            "fn_data_hz": d.get("natural_frequency_hz"), "zeta_data": d.get("damping_ratio"),
-            "data_method": d.get("method"),
             "disengaged_share": self.events.get("disengaged", {}).get("share"),
             "disengaged_events": self.events.get("disengaged", {}).get("events"),
             "slipping_share": self.events.get("slipping", {}).get("share"),
