@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from pipelines.figures import crolla_figures
+from pipelines.plots.paper import crolla_figures
 
 
 def main() -> None:

@@ -109,12 +109,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ident import fatigue as F
     from pipelines.analyse import read
-    from pipelines.fatigue_files import (
-        FatigueInputError,
-        load_sn_curve,
-        miner_damage_of,
-        plot_fatigue,
-    )
+    from pipelines.fatigue_files import FatigueInputError, load_sn_curve, miner_damage_of
+    from pipelines.plots.fatigue import plot_fatigue
 
     path = Path(args.input)
     try:

@@ -33,8 +33,8 @@ from ident.result import FitResult
 from pipelines.analyse import DEFAULT_M
 from pipelines.ingest import IngestReport, ingest
 from pipelines.jsonable import jsonable
+from pipelines.plots import report as G
 from pipelines.report import analysis as A
-from pipelines.report import figures as G
 from pipelines.report import html as H
 from pipelines.report import io as W
 from sim.config import DrivelineConfig

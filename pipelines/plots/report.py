@@ -205,7 +205,7 @@ def interference(fd: FleetDiagram, title: str) -> bytes:
 def fatigue(cycles: Cycles, bins: int = 32) -> bytes:
     """Rainflow range histogram, from-to matrix and level crossings (``ptoid fatigue``'s
     plot)."""
-    from pipelines.fatigue_files import plot_fatigue
+    from pipelines.plots.fatigue import plot_fatigue
 
     with tempfile.TemporaryDirectory(prefix="ptoid-report-") as tmp:
         path = Path(tmp) / "fatigue.png"
