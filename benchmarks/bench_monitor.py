@@ -15,8 +15,8 @@ import time
 from pathlib import Path
 
 from pipelines.io.can.registry import read_frames
-from pipelines.monitor import Monitor, MonitorResult, monitor_bus, open_bus
-from pipelines.replay import replay
+from pipelines.live.monitor import Monitor, MonitorResult, monitor_bus, open_bus
+from pipelines.live.replay import replay
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "synthetic"
 

@@ -24,7 +24,7 @@ from sim.errors import PtoidError
 
 if TYPE_CHECKING:
     from ident import fatigue as F
-    from pipelines.monitor import MonitorResult
+    from pipelines.live.monitor import MonitorResult
 
 
 def register(subparsers: Any) -> None:
@@ -86,7 +86,7 @@ def _summary(res: MonitorResult, where: str, path: Path | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ptoid monitor``; returns the exit code."""
-    from pipelines.monitor import (
+    from pipelines.live.monitor import (
         DeadBusError,
         Monitor,
         MonitorOutput,

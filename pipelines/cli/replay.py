@@ -51,8 +51,8 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ptoid replay``; returns the exit code."""
-    from pipelines.monitor import open_bus
-    from pipelines.replay import replay
+    from pipelines.live.monitor import open_bus
+    from pipelines.live.replay import replay
 
     path = Path(args.recording)
     if not path.is_file():

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from pipelines.cli.main import main
-from pipelines.monitor import DeadBusError, Monitor, monitor_bus, open_bus
+from pipelines.live.monitor import DeadBusError, Monitor, monitor_bus, open_bus
 from sim.errors import PtoidError
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "synthetic"

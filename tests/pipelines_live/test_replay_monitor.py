@@ -16,7 +16,7 @@ from ident import fatigue as F
 from pipelines.cli.main import main
 from pipelines.ingest import ingest
 from pipelines.io.can.registry import read_frames
-from pipelines.monitor import (
+from pipelines.live.monitor import (
     Monitor,
     MonitorResult,
     MonitorSettings,
@@ -25,7 +25,7 @@ from pipelines.monitor import (
     monitor_recording,
     open_bus,
 )
-from pipelines.replay import iter_messages, replay
+from pipelines.live.replay import iter_messages, replay
 from pipelines.resample import resample
 from pipelines.stream_resample import StreamResampler
 
