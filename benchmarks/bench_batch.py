@@ -56,7 +56,7 @@ def generate(cache: Path, n: int, duration: float) -> list[Path]:
 
 def run(files: list[Path], out: Path, workers: int, job: str, model: str) -> dict[str, float]:
     """One batch from scratch; its figures."""
-    from pipelines.batch import run_batch
+    from pipelines.products.batch import run_batch
 
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()

@@ -15,7 +15,7 @@ One import for the everyday jobs (SI units throughout)::
 * :func:`analyse` — recording → table → fit → cycles in one call, with the project's
   defaults (:func:`pipelines.analyse.analyse`);
 * :func:`report` — the HTML report folder of a recording
-  (:func:`pipelines.report.make_report`);
+  (:func:`pipelines.products.report.make_report`);
 * :func:`modal_analysis` — natural frequencies and mode shapes (:func:`sim.modal.modal_analysis`).
 
 The names load their modules on first use, so ``import ptoid`` is instant. The code lives
@@ -40,7 +40,7 @@ _NAMES: dict[str, tuple[str, str]] = {
     "fit": ("ident.fit", "fit"),
     "rainflow": ("ident.fatigue", "rainflow"),
     "analyse": ("pipelines.analyse", "analyse"),
-    "report": ("pipelines.report", "make_report"),
+    "report": ("pipelines.products.report", "make_report"),
     "modal_analysis": ("sim.modal", "modal_analysis"),
     "FitResult": ("ident.result", "FitResult"),
     "Analysis": ("pipelines.analyse", "Analysis"),
@@ -57,7 +57,7 @@ if TYPE_CHECKING:
     from pipelines.config import load_config
     from pipelines.ingest import ingest
     from pipelines.ingest import read_signal_table as read_recording
-    from pipelines.report import make_report as report
+    from pipelines.products.report import make_report as report
     from sim.modal import modal_analysis
     from sim.simulate import simulate
 

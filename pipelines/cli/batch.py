@@ -48,7 +48,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the batch; 0 if every recording succeeded, 1 otherwise."""
-    from pipelines.batch import run_batch
+    from pipelines.products.batch import run_batch
 
     res = run_batch(args.inputs, out=args.out, signals=args.signals, workers=args.workers,
                     scheduler=args.scheduler, dask_local=args.dask_local,

@@ -45,7 +45,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo and print the key numbers."""
-    from pipelines.report import make_report
+    from pipelines.products.report import make_report
     from pipelines.synthetic.recording import make_recording
     from pipelines.synthetic.writers import write_recording
     from sim.config import config_from_dict

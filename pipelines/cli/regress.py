@@ -2,10 +2,10 @@
 
 Fits every recording of the folders that has a ``*.truth.json`` or ``*.expected.json`` and
 compares the parameters, the natural frequency and the fit's own verdict (success,
-reliability) with the references (see :mod:`pipelines.regress`); prints a table, writes JUnit
-XML, and exits 1 on any failure (2 when there is nothing to test). ``--update`` stores the
-new baseline, refusing (exit 1) the fits that fail their truth or are not reliable unless
-``--force``.
+reliability) with the references (see :mod:`pipelines.products.regress`); prints a table,
+writes JUnit XML, and exits 1 on any failure (2 when there is nothing to test).
+``--update`` stores the new baseline, refusing (exit 1) the fits that fail their truth or
+are not reliable unless ``--force``.
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the regression; 0 when everything passed (or, with --update, was stored)."""
-    from pipelines.batch.files import write_text
-    from pipelines.regress import (
+    from pipelines.products.batch.files import write_text
+    from pipelines.products.regress import (
         RegressError,
         junit_xml,
         parse_overrides,

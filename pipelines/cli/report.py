@@ -2,7 +2,7 @@
 
 Runs ingest → fit → fatigue on one recording and writes ``DIR/report.html`` (self-contained,
 opens from disk), ``result.json``, ``cycles.csv`` and ``signals.parquet``
-(:func:`pipelines.report.make_report`). Prints the key numbers and the report's path. Exit
+(:func:`pipelines.products.report.make_report`). Prints the key numbers and the report's path. Exit
 code 0 when the fit converged, 1 when the report was written but the fit failed or did not
 converge, 2 on bad input (one-line message).
 """
@@ -39,7 +39,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid report``."""
-    from pipelines.report import make_report
+    from pipelines.products.report import make_report
 
     try:
         ms = tuple(float(v) for v in str(args.m).split(",") if v.strip())

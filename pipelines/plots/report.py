@@ -1,6 +1,6 @@
 """The report's figures as PNG bytes (matplotlib, Agg canvas, no pyplot state).
 
-Each function takes the numbers of :mod:`pipelines.report.analysis` and returns the PNG
+Each function takes the numbers of :mod:`pipelines.products.report.analysis` and returns the PNG
 image; :func:`png_data_uri` turns it into an ``<img src=...>`` value for a self-contained
 HTML page.
 """
@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ident.fatigue import Cycles
-from pipelines.report.analysis import FleetDiagram, ModelTrace, Spectra, spans
+from pipelines.products.report.analysis import FleetDiagram, ModelTrace, Spectra, spans
 
 DPI = 90
 #: most points drawn per line (longer records are decimated for the picture only)

@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 from _batch_data import GOOD, ROOT, copy_recordings
 
-from pipelines.batch import run_batch
-from pipelines.batch.progress import Progress
-from pipelines.batch.summary import build_table, render_html, robust_z
 from pipelines.cli.main import main
+from pipelines.products.batch import run_batch
+from pipelines.products.batch.progress import Progress
+from pipelines.products.batch.summary import build_table, render_html, robust_z
 
 PY = sys.executable
 
@@ -182,7 +182,7 @@ def test_bad_inputs(recs: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     (locked / "x.blf").write_bytes(b"")
     locked.chmod(0)
     if os.geteuid() == 0:
-        import pipelines.batch.inputs as inp
+        import pipelines.products.batch.inputs as inp
 
         real = inp.os.scandir
 

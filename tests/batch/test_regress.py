@@ -1,7 +1,7 @@
 """``ptoid regress``: the truth first, stored tolerances, reliability verdicts, refusing
 baselines that fail their truth.
 
-The logic is tested with a stubbed fit (``pipelines.regress.fit_recording`` replaced: the
+The logic is tested with a stubbed fit (``pipelines.products.regress.fit_recording`` replaced: the
 fitter is being reworked and its numbers move), plus one end-to-end case on a copy of the
 linear recording.
 """
@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 from _batch_data import SYN, copy_recordings
 
-import pipelines.regress as regress
+import pipelines.products.regress as regress
 from pipelines.cli.main import main
-from pipelines.regress import (
+from pipelines.products.regress import (
     DEFAULT_TOLERANCES,
     FitSummary,
     Reference,

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.batch import runner
-from pipelines.batch.files import BatchError
+from pipelines.products.batch import runner
+from pipelines.products.batch.files import BatchError
 
 
 def test_a_file_edited_between_runs_is_hashed_again(tmp_path: Path) -> None:

@@ -15,8 +15,8 @@ import pandas as pd
 import pytest
 
 from pipelines.cli.main import main
-from pipelines.report import FILES, ReportError, ReportResult, make_report
-from pipelines.report import io as W
+from pipelines.products.report import FILES, ReportError, ReportResult, make_report
+from pipelines.products.report import io as W
 from sim.errors import PtoidError
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -3,10 +3,10 @@
 :func:`run_job` takes a picklable :class:`JobSpec`, builds the recording's report folder in a
 staging folder, writes ``manifest.json`` (content hash, settings hash, the summary row,
 timings) into it as the last file and renames the folder into place
-(:func:`~pipelines.batch.files.swap_in`). A recording that fails gets an error document in
+(:func:`~pipelines.products.batch.files.swap_in`). A recording that fails gets an error document in
 ``OUT/_batch/errors/NAME.json`` instead; a previous good report folder is left alone.
 
-Two job kinds: ``report`` calls :func:`pipelines.report.make_report` (report.html,
+Two job kinds: ``report`` calls :func:`pipelines.products.report.make_report` (report.html,
 result.json, cycles.csv, signals.parquet); ``internal`` is the minimal ingest → fit →
 fatigue → ``result.json`` + ``cycles.csv`` job (no figures; what the benchmark times).
 
@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipelines.batch.files import STATE_DIR, swap_in, write_bytes, write_json
 from pipelines.jsonable import jsonable as clean
-from pipelines.report.io import csv_bytes
+from pipelines.products.batch.files import STATE_DIR, swap_in, write_bytes, write_json
+from pipelines.products.report.io import csv_bytes
 
 #: bump when the job's outputs change meaning: every recording is redone
 JOB_VERSION = 1
@@ -57,9 +57,9 @@ class JobSpec:
 
 
 def report_available() -> bool:
-    """Whether :mod:`pipelines.report` (the report job) is installed."""
+    """Whether :mod:`pipelines.products.report` (the report job) is installed."""
     try:
-        import pipelines.report  # noqa: F401
+        import pipelines.products.report  # noqa: F401
     except ImportError:
         return False
     return True
@@ -127,7 +127,7 @@ def warm_worker(model: str = "auto", samples: list[tuple[str, str]] | None = Non
             from matplotlib.backends.backend_agg import FigureCanvasAgg
             from matplotlib.figure import Figure
 
-            import pipelines.report  # noqa: F401
+            import pipelines.products.report  # noqa: F401
 
             fig = Figure(figsize=(2, 2))
             FigureCanvasAgg(fig)
@@ -193,7 +193,7 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
 
 
 def _report_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
-    from pipelines.report import make_report
+    from pipelines.products.report import make_report
 
     res = make_report(spec.recording, spec.signals, folder, driveline=spec.driveline,
                       model=spec.model, sn=spec.sn)

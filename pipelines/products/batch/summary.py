@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipelines.batch.files import write_bytes, write_text
+from pipelines.products.batch.files import write_bytes, write_text
 
 Z_LIMIT = 3.5
 FRONT = ("name", "file", "content_hash", "status", "error", "model", "folder")

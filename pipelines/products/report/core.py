@@ -34,9 +34,9 @@ from pipelines.analyse import DEFAULT_M
 from pipelines.ingest import IngestReport, ingest
 from pipelines.jsonable import jsonable
 from pipelines.plots import report as G
-from pipelines.report import analysis as A
-from pipelines.report import html as H
-from pipelines.report import io as W
+from pipelines.products.report import analysis as A
+from pipelines.products.report import html as H
+from pipelines.products.report import io as W
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline
 from sim.errors import PtoidError

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipelines.batch.files import write_text
+from pipelines.products.batch.files import write_text
 from sim.errors import PtoidError
 
 TRUTH = ".truth.json"
@@ -426,7 +426,7 @@ def fit_recording(rec: Path, ref: Reference, signals: str | None = None,
     """Ingest and fit one recording with the reference's model by the default path (no
     inertias or other values of the reference are given to the fitter)."""
     from pipelines.analyse import analyse
-    from pipelines.batch.inputs import sidecar_map
+    from pipelines.products.batch.inputs import sidecar_map
 
     smap = signals or sidecar_map(rec)
     if smap is None:
@@ -486,7 +486,7 @@ def run_case(rec: Path, refs: list[Reference], overrides: Mapping[str, Tolerance
     try:
         cr.fit = fit_recording(rec, refs[0], signals)
     except IdentificationError as exc:
-        from pipelines.batch.job import error_message
+        from pipelines.products.batch.job import error_message
 
         if any(r.expect_unreliable for r in refs):
             # the fitter refusing an out-of-model record is the right answer
@@ -494,7 +494,7 @@ def run_case(rec: Path, refs: list[Reference], overrides: Mapping[str, Tolerance
         else:
             cr.error = error_message(exc)
     except Exception as exc:  # a failing fit is a failed case, not a crash
-        from pipelines.batch.job import error_message
+        from pipelines.products.batch.job import error_message
 
         cr.error = error_message(exc)
     if cr.fit is not None:

@@ -6,6 +6,6 @@ row. The building blocks (:mod:`.analysis` numbers, :mod:`.figures` PNGs, :mod:`
 :mod:`.io` atomic writes) are reusable.
 """
 
-from pipelines.report.core import FILES, ReportError, ReportResult, jsonable, make_report
+from pipelines.products.report.core import FILES, ReportError, ReportResult, jsonable, make_report
 
 __all__ = ["FILES", "ReportError", "ReportResult", "jsonable", "make_report"]

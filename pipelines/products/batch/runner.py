@@ -20,8 +20,8 @@ from typing import Any, TextIO
 
 import pandas as pd
 
-from pipelines.batch.executors import open_backend
-from pipelines.batch.files import (
+from pipelines.products.batch.executors import open_backend
+from pipelines.products.batch.files import (
     STATE_DIR,
     BatchError,
     file_hash,
@@ -30,10 +30,10 @@ from pipelines.batch.files import (
     sweep,
     text_hash,
 )
-from pipelines.batch.inputs import discover, folder_names, sidecar_map
-from pipelines.batch.job import ERRORS_DIR, JOB_VERSION, JobSpec, report_available, run_job
-from pipelines.batch.progress import Progress
-from pipelines.batch.summary import build_table, write_summary
+from pipelines.products.batch.inputs import discover, folder_names, sidecar_map
+from pipelines.products.batch.job import ERRORS_DIR, JOB_VERSION, JobSpec, report_available, run_job
+from pipelines.products.batch.progress import Progress
+from pipelines.products.batch.summary import build_table, write_summary
 
 
 @dataclass
@@ -170,7 +170,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
     driveline, model, sn :
         As ``ptoid report`` (``--driveline``, ``--model``, ``--sn``).
     job : {"auto", "report", "internal"}
-        ``report``: :func:`pipelines.report.make_report`; ``internal``: ingest → fit →
+        ``report``: :func:`pipelines.products.report.make_report`; ``internal``: ingest → fit →
         fatigue → result.json without figures; ``auto``: report if available.
     force : bool
         Redo every recording, even unchanged ones.
@@ -194,7 +194,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
     if job not in ("report", "internal"):
         raise BatchError(f"unknown job {job!r}; choose auto, report or internal")
     if job == "report" and not report_available():
-        raise BatchError("the report job needs pipelines.report, which is not installed")
+        raise BatchError("the report job needs pipelines.products.report, which is not installed")
     if workers is not None and workers < 0:
         raise BatchError("--workers must be 0 (in this process) or more")
     from ident.models import MODELS

@@ -14,8 +14,8 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from pipelines.batch.files import BatchError
 from pipelines.formats import RECORDING_SUFFIXES
+from pipelines.products.batch.files import BatchError
 from pipelines.sidecar import sidecar_map
 
 __all__ = ["discover", "folder_names", "sidecar_map"]

@@ -2,13 +2,13 @@
 on a local process pool or a Dask cluster through one ``concurrent.futures`` code path.
 
 ``run_batch(inputs, out=..., signals=...)`` is the library call behind ``ptoid batch``;
-see :mod:`pipelines.batch.runner`.
+see :mod:`pipelines.products.batch.runner`.
 """
 
-from pipelines.batch.files import BatchError
-from pipelines.batch.job import JobSpec, run_job, warm_worker
-from pipelines.batch.runner import BatchResult, run_batch
-from pipelines.batch.summary import build_table, robust_z
+from pipelines.products.batch.files import BatchError
+from pipelines.products.batch.job import JobSpec, run_job, warm_worker
+from pipelines.products.batch.runner import BatchResult, run_batch
+from pipelines.products.batch.summary import build_table, robust_z
 
 __all__ = ["BatchError", "BatchResult", "JobSpec", "build_table", "robust_z", "run_batch",
            "run_job", "warm_worker"]

@@ -1,14 +1,14 @@
 """Where the jobs run: one ``concurrent.futures.Executor`` for every back end.
 
 - ``local`` (default): a :class:`~concurrent.futures.ProcessPoolExecutor` (``spawn`` start
-  method) whose initializer warms each worker (:func:`~pipelines.batch.job.warm_worker`);
+  method) whose initializer warms each worker (:func:`~pipelines.products.batch.job.warm_worker`);
 - ``inline`` (``workers=0``): in this process, one job at a time (debugging);
 - ``dask``: ``distributed.Client(address).get_executor()`` on a running cluster
   (``--scheduler tcp://host:8786``) or on a ``LocalCluster`` this process starts
   (``--dask-local N``); every worker, including one that joins later, is warmed by a worker
   plugin.
 
-The batch submits :func:`~pipelines.batch.job.run_job` and waits with
+The batch submits :func:`~pipelines.products.batch.job.run_job` and waits with
 :func:`concurrent.futures.as_completed`, whatever the back end.
 """
 
@@ -22,8 +22,8 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from pipelines.batch.files import BatchError
-from pipelines.batch.job import warm_worker
+from pipelines.products.batch.files import BatchError
+from pipelines.products.batch.job import warm_worker
 
 DASK_MISSING = ("the Dask back end needs dask.distributed, which is not installed: "
                 "pip install 'ptoid[dask]' (or pip install 'dask[distributed]')")
@@ -114,7 +114,7 @@ def open_backend(*, workers: int | None = None, scheduler: str | None = None,
                 client.register_plugin(_WarmPlugin(warm_args), name=_WarmPlugin.name)
             except (AttributeError, TypeError):  # older distributed
                 client.run(warm_worker, *warm_args)
-            from pipelines.batch.job import warm_info
+            from pipelines.products.batch.job import warm_info
 
             warm = list(client.run(warm_info).values())
             n = len(client.scheduler_info().get("workers", {}))
