@@ -6,8 +6,8 @@ p.t.o. rig: shaft torque and shaft speeds at 1 kHz, EEC1 (0x0CF00400) and ISOBUS
 written by python-can's own BLF, ASC and candump writers. Then, per format, in one run:
 
 * baseline: ``can.LogReader`` + ``cantools.Database.decode_message`` per frame (known ids);
-* ours: :func:`pipelines.io.can.read_frames` + :class:`pipelines.io.can.dbc.CanDecoder`
-  (and the reading alone).
+* ours: :func:`pipelines.recordings.io.can.read_frames` +
+  :class:`pipelines.recordings.io.can.dbc.CanDecoder` (and the reading alone).
 
 Finally the peak resident memory of reading a 10,000,000-frame BLF chunk by chunk (a
 subprocess, watched with psutil). Run: ``python benchmarks/bench_can.py [--quick]``.
@@ -77,7 +77,7 @@ def write_blf_fast(path: Path, n: int, seed: int = 1) -> None:
     """A large BLF of CAN_MESSAGE objects, built with NumPy (python-can's layout)."""
     import struct
 
-    from pipelines.io.can.blf import FILE_HEADER, OBJ_BASE
+    from pipelines.recordings.io.can.blf import FILE_HEADER, OBJ_BASE
 
     rec = np.dtype([("sig", "S4"), ("hsize", "<u2"), ("hver", "<u2"), ("osize", "<u4"),
                     ("otype", "<u4"), ("flags", "<u4"), ("client", "<u2"), ("over", "<u2"),
@@ -132,7 +132,7 @@ def baseline(path: Path, db: object) -> tuple[float, int, int]:
 
 
 def ours(path: Path, decoder: object | None) -> tuple[float, float, int, int]:
-    from pipelines.io.can import read_frames
+    from pipelines.recordings.io.can import read_frames
 
     best_read = best_all = np.inf
     n = samples = 0
@@ -151,7 +151,7 @@ def ours(path: Path, decoder: object | None) -> tuple[float, float, int, int]:
 
 RSS_CHILD = r"""
 import resource, sys, time
-from pipelines.io.can import iter_frames
+from pipelines.recordings.io.can import iter_frames
 t = time.perf_counter()
 n = 0
 for chunk in iter_frames(sys.argv[1], chunk_frames=1_000_000):
@@ -193,18 +193,18 @@ def main(argv: list[str] | None = None) -> int:
     CACHE.mkdir(parents=True, exist_ok=True)
     db = cantools.database.load_file(str(DBC))
     try:
-        from pipelines.io.can.dbc import CanDecoder
+        from pipelines.recordings.io.can.dbc import CanDecoder
 
         decoder: object | None = CanDecoder(str(DBC))
     except ImportError:
         decoder = None
-        print("pipelines.io.can.dbc.CanDecoder not available: timing our reading alone")
+        print("pipelines.recordings.io.can.dbc.CanDecoder not available: timing our reading alone")
     fr = None
     # warm the compiled readers (numba cache) on a small file
     small = CACHE / "warm.log"
     if not small.exists():
         write_python_can(small, traffic(1000))
-    from pipelines.io.can import read_frames
+    from pipelines.recordings.io.can import read_frames
 
     for suffix in (".blf", ".asc", ".log"):
         p = CACHE / f"warm{suffix}"

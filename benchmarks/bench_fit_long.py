@@ -152,7 +152,7 @@ def in_process(rec: Path, timeout: float) -> dict[str, Any]:
     code = (
         "import json,sys,time\n"
         "t0=time.perf_counter()\n"
-        "from pipelines.ingest import ingest\n"
+        "from pipelines.recordings.ingest import ingest\n"
         "from ident.fit import fit\n"
         "t1=time.perf_counter()\n"
         f"tab=ingest({str(rec)!r}, {str(rec) + '.signals.toml'!r}).table\n"

@@ -10,7 +10,7 @@ each (1,000,000 samples in all, ~333 s), written four ways:
 * JSON scalars — one sample per message (``--scalar-samples``, default 300,000, to keep the run
   short; the rate per sample is what is compared).
 
-Each file is read by :func:`pipelines.io.mcap.read_mcap` and by the baseline a user would
+Each file is read by :func:`pipelines.recordings.io.mcap.read_mcap` and by the baseline a user would
 write first: ``mcap.reader.make_reader(..., decoder_factories=[...])``,
 ``iter_decoded_messages(topics)`` and a Python loop appending every sample's time and value to
 lists. Both are checked to give the same samples. Times: best of repeats, wall clock, file
@@ -29,8 +29,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from pipelines.io.mcap import JsonDecoderFactory, read_mcap
-from pipelines.io.mcap_write import (
+from pipelines.recordings.io.mcap import JsonDecoderFactory, read_mcap
+from pipelines.recordings.io.mcap_write import (
     blocks,
     protobuf_types,
     scalars,

@@ -14,9 +14,9 @@ import threading
 import time
 from pathlib import Path
 
-from pipelines.io.can.registry import read_frames
 from pipelines.live.monitor import Monitor, MonitorResult, monitor_bus, open_bus
 from pipelines.live.replay import replay
+from pipelines.recordings.io.can.registry import read_frames
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "synthetic"
 

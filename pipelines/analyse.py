@@ -5,7 +5,7 @@ jobs and their warm-up, ``ptoid regress``. They all call :func:`analyse` (a reco
 :func:`analyse_table` (an already ingested table), so the defaults live here, in one place:
 
 * the channel map: ``--signals``, else the sidecar ``RECORDING.signals.toml`` beside the
-  recording (:func:`pipelines.sidecar.sidecar_map`); a saved signal table needs none;
+  recording (:func:`pipelines.recordings.sidecar.sidecar_map`); a saved signal table needs none;
 * the edges: leading and trailing rows where a channel has not started are dropped before
   the fit (:func:`ident.signal_table.trim_edges`); interior gaps are split, never bridged;
 * the fit: :func:`ident.fit.fit` with its defaults (model ``auto``, NaN runs split);
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
     from ident import fatigue as F
     from ident.result import FitResult
-    from pipelines.ingest import IngestReport
+    from pipelines.recordings.ingest import IngestReport
     from sim.driveline import Driveline
 
 LOG = logging.getLogger("ptoid.analyse")
@@ -95,14 +95,14 @@ def read(recording: str | os.PathLike[str], signals: Any = None, *,
          ) -> tuple[pd.DataFrame, IngestReport | None]:
     """The signal table of a recording (with its ingest report) or of a saved table.
 
-    ``signals`` (a path or a :class:`~pipelines.signals.SignalMap`) maps the channels;
+    ``signals`` (a path or a :class:`~pipelines.recordings.signals.SignalMap`) maps the channels;
     without it, a recording is read through its sidecar ``RECORDING.signals.toml`` and a
     CSV/Parquet signal table is read as it is (report None), checked for ``time`` and the
     ``required`` channels (on a uniform grid when ``uniform``).
     """
-    from pipelines.ingest import ingest, read_signal_table, recording_kind
-    from pipelines.io.frames import RecordingError
-    from pipelines.sidecar import sidecar_map
+    from pipelines.recordings.ingest import ingest, read_signal_table, recording_kind
+    from pipelines.recordings.io.frames import RecordingError
+    from pipelines.recordings.sidecar import sidecar_map
 
     p = Path(recording)
     if signals is None:

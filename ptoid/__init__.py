@@ -7,8 +7,8 @@ One import for the everyday jobs (SI units throughout)::
 * :func:`simulate` — run the non-linear driveline model (:func:`sim.simulate.simulate`);
 * :func:`load_config` — a driveline TOML or preset (:func:`pipelines.config.load_config`);
 * :func:`read_recording` — the signal table of a recording, through its channel map or the
-  sidecar ``RECORDING.signals.toml`` (:func:`pipelines.ingest.read_signal_table`);
-* :func:`ingest` — the same with its ingest report (:func:`pipelines.ingest.ingest`);
+  sidecar ``RECORDING.signals.toml`` (:func:`pipelines.recordings.ingest.read_signal_table`);
+* :func:`ingest` — the same with its ingest report (:func:`pipelines.recordings.ingest.ingest`);
 * :func:`fit` — identify stiffness, damping, the non-linear elements, the inertias and the
   natural frequency (:func:`ident.fit.fit`);
 * :func:`rainflow` — fatigue cycle counting (:func:`ident.fatigue.rainflow`);
@@ -35,8 +35,8 @@ __version__ = version()
 _NAMES: dict[str, tuple[str, str]] = {
     "simulate": ("sim.simulate", "simulate"),
     "load_config": ("pipelines.config", "load_config"),
-    "read_recording": ("pipelines.ingest", "read_signal_table"),
-    "ingest": ("pipelines.ingest", "ingest"),
+    "read_recording": ("pipelines.recordings.ingest", "read_signal_table"),
+    "ingest": ("pipelines.recordings.ingest", "ingest"),
     "fit": ("ident.fit", "fit"),
     "rainflow": ("ident.fatigue", "rainflow"),
     "analyse": ("pipelines.analyse", "analyse"),
@@ -55,9 +55,9 @@ if TYPE_CHECKING:
     from ident.result import FitResult
     from pipelines.analyse import Analysis, analyse
     from pipelines.config import load_config
-    from pipelines.ingest import ingest
-    from pipelines.ingest import read_signal_table as read_recording
     from pipelines.products.report import make_report as report
+    from pipelines.recordings.ingest import ingest
+    from pipelines.recordings.ingest import read_signal_table as read_recording
     from sim.modal import modal_analysis
     from sim.simulate import simulate
 

@@ -27,12 +27,12 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
     """The listing of a recording as a table."""
     import pandas as pd
 
-    from pipelines.ingest import recording_kind
+    from pipelines.recordings.ingest import recording_kind
 
     kind = recording_kind(path)
     if kind == "can":
-        from pipelines.io.can.dbc import CanDecoder
-        from pipelines.io.can.registry import read_frames
+        from pipelines.recordings.io.can.dbc import CanDecoder
+        from pipelines.recordings.io.can.registry import read_frames
 
         frames, _rep = read_frames(path, salvage=True)
         if not dbc:
@@ -44,10 +44,10 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
                                  "rate_hz": counts / dur})
         return CanDecoder(list(dbc)).contents(frames)
     if kind == "mcap":
-        from pipelines.io.mcap import mcap_contents
+        from pipelines.recordings.io.mcap import mcap_contents
 
         return mcap_contents(path)
-    from pipelines.io.table import table_contents
+    from pipelines.recordings.io.table import table_contents
 
     return table_contents(path)
 
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     """Print the listing."""
     import pandas as pd
 
-    from pipelines.ingest import recording_kind
+    from pipelines.recordings.ingest import recording_kind
 
     path = Path(args.recording)
     if not path.exists():

@@ -50,9 +50,9 @@ def write_table(df: Any, out: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Ingest and write."""
-    from pipelines.ingest import ingest
-    from pipelines.sidecar import sidecar_map
-    from pipelines.signals import load_signal_map
+    from pipelines.recordings.ingest import ingest
+    from pipelines.recordings.sidecar import sidecar_map
+    from pipelines.recordings.signals import load_signal_map
 
     signals = args.signals or sidecar_map(Path(args.recording))
     if signals is None:

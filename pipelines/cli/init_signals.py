@@ -21,7 +21,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the template."""
-    from pipelines.signals import template
+    from pipelines.recordings.signals import template
 
     out = Path(args.out)
     if out.exists() and not args.force:

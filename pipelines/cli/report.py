@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("no Wöhler exponent given", field="--m")
     from pathlib import Path
 
-    from pipelines.sidecar import sidecar_map
+    from pipelines.recordings.sidecar import sidecar_map
 
     signals = args.signals or sidecar_map(Path(args.recording))
     if signals is None:

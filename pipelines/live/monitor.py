@@ -1,10 +1,11 @@
 """Live monitoring of a p.t.o. driveline from CAN frames: modal estimate, fatigue, alarms.
 
 :class:`Monitor` takes CAN frames in small batches (a list of python-can ``Message`` objects
-from a bus, or a :class:`~pipelines.io.frames.FrameTable` chunk of a file), decodes them with
-the vectorised :class:`~pipelines.io.can.dbc.CanDecoder`, converts the mapped channels to SI
-and puts them, chunk by chunk, onto the ingest grid (:class:`~pipelines.stream_resample.
-StreamResampler`). On the grid it keeps, in bounded memory:
+from a bus, or a :class:`~pipelines.recordings.io.frames.FrameTable` chunk of a file),
+decodes them with the vectorised :class:`~pipelines.recordings.io.can.dbc.CanDecoder`,
+converts the mapped channels to SI and puts them, chunk by chunk, onto the ingest grid
+(:class:`~pipelines.recordings.stream_resample.StreamResampler`). On the grid it keeps, in
+bounded memory:
 
 * the rolling natural frequency and damping ratio of the last ``window`` seconds
   (:class:`~ident.streaming_spectrum.SlidingSpectrum` on the twist rate ω_in − ω_out, or the
@@ -54,10 +55,10 @@ from ident import fatigue as F
 from ident.errors import IdentificationError
 from ident.signal_table import SignalTableError
 from ident.streaming_spectrum import SlidingSpectrum
-from pipelines.io.can.dbc import CanDecoder
-from pipelines.io.frames import MAX_PAYLOAD, FrameTable
-from pipelines.signals import SignalMap, load_signal_map
-from pipelines.stream_resample import StreamResampler
+from pipelines.recordings.io.can.dbc import CanDecoder
+from pipelines.recordings.io.frames import MAX_PAYLOAD, FrameTable
+from pipelines.recordings.signals import SignalMap, load_signal_map
+from pipelines.recordings.stream_resample import StreamResampler
 from sim.errors import ConfigError, PtoidError
 
 #: newest alarm events kept in the log (counts per kind are complete)
@@ -733,7 +734,7 @@ def monitor_recording(path: str | os.PathLike[str], monitor: Monitor, *,
 
     The file is read in chunks of ``chunk_frames`` frames, each fed as a live batch would be.
     """
-    from pipelines.io.can.registry import iter_frames
+    from pipelines.recordings.io.can.registry import iter_frames
 
     for chunk in iter_frames(path, chunk_frames=chunk_frames):
         monitor.feed_frames(chunk)

@@ -1,6 +1,6 @@
 """Replay a CAN log onto a python-can bus with its recorded timing.
 
-The log is read chunk by chunk (:func:`pipelines.io.can.registry.iter_frames`) and each
+The log is read chunk by chunk (:func:`pipelines.recordings.io.can.registry.iter_frames`) and each
 chunk's rows become ``can.Message`` objects only as they are sent, so memory stays bounded
 whatever the file size. Pacing follows python-can's ``MessageSync``: a frame goes out when
 the wall clock has advanced by the recorded time since the first frame, divided by ``rate``;
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.frames import FrameTable
 
 #: frames per chunk read from the file
 CHUNK_FRAMES = 4096
@@ -90,7 +90,7 @@ def iter_messages(path: str | os.PathLike[str], *, chunk_frames: int = CHUNK_FRA
     ``relative=True``: timestamps in s since the first frame (exact to the nanosecond);
     else the file's own times (absolute UTC epoch seconds when the file states a start).
     """
-    from pipelines.io.can.registry import iter_frames
+    from pipelines.recordings.io.can.registry import iter_frames
 
     origin: int | None = None if relative else 0
     for chunk in iter_frames(path, chunk_frames=chunk_frames):
@@ -107,7 +107,7 @@ def replay(path: str | os.PathLike[str], bus: Any, *, rate: float | None = 1.0,
     Parameters
     ----------
     path : str or path-like
-        CAN log (any format of :mod:`pipelines.io.can`).
+        CAN log (any format of :mod:`pipelines.recordings.io.can`).
     bus : can.BusABC
         Open python-can bus.
     rate : float or None

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.frames import FrameTable
 from pipelines.synthetic.encode import encode_frames
 from pipelines.synthetic.sensors import (
     SampleTimes,

@@ -9,7 +9,7 @@ import numpy as np
 
 from ident import fatigue as F
 from pipelines.cli.main import main
-from pipelines.ingest import ingest
+from pipelines.recordings.ingest import ingest
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "synthetic"
 

@@ -31,7 +31,7 @@ def recordings(exclude: tuple[str, ...] = ("hooke",)) -> list[str]:
 @lru_cache(maxsize=32)
 def table(name: str) -> pd.DataFrame:
     """The ingested signal table of a recording (cached; do not modify)."""
-    from pipelines.ingest import ingest
+    from pipelines.recordings.ingest import ingest
 
     path = SYNTHETIC / name
     return ingest(str(path), str(path) + ".signals.toml").table

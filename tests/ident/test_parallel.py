@@ -64,7 +64,7 @@ import json, os, sys
 from pathlib import Path
 import ident
 from ident._parallel import can_fork
-from pipelines.ingest import ingest
+from pipelines.recordings.ingest import ingest
 rec = Path(sys.argv[1])
 table = ingest(rec, Path(str(rec) + ".signals.toml")).table
 out = {"can_fork": can_fork()}

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module", params=["backlash.blf", "overrun.blf", "linear.blf"])
 def fitted(request):  # type: ignore[no-untyped-def]
     from ident.fit import fit
-    from pipelines.ingest import read_signal_table
+    from pipelines.recordings.ingest import read_signal_table
 
     rec = REPO / "data" / "synthetic" / request.param
     return fit(read_signal_table(rec), request.param.split(".")[0])

@@ -29,7 +29,7 @@ SHORT = {"backlash": "γ0", "freeplay": "fp", "slip_torque": "Ts", "k1": "k1"}
 def fit_case(corpus: str, case_name: str) -> dict:
     """Ingest and fit one recording (default options); a JSON-ready summary."""
     import ident
-    from pipelines.ingest import ingest
+    from pipelines.recordings.ingest import ingest
 
     case = next(c for c in CASES if c.name == case_name)
     fname = f"{case.name}.{case.fmt}"

@@ -100,8 +100,8 @@ def test_truth_elements_act(truths, name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_recording_ingests(corpus_dir, truths, name):
-    """``pipelines.ingest`` reads every recording into SI, p.t.o.-referred channels."""
-    from pipelines.ingest import ingest
+    """``pipelines.recordings.ingest`` reads every recording into SI, p.t.o.-referred channels."""
+    from pipelines.recordings.ingest import ingest
 
     tr = truths[name]
     tab = ingest(corpus_dir / tr["file"], corpus_dir / tr["signals"]).table

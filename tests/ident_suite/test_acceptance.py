@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from ident.fit import fit
-from pipelines.ingest import ingest
+from pipelines.recordings.ingest import ingest
 from pipelines.synthetic.suite import CASES, case_config, write_case
 from sim.modal import modal_analysis
 

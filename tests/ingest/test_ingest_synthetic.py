@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from pipelines.config import load_config
-from pipelines.ingest import ingest
+from pipelines.recordings.ingest import ingest
 from sim.simulate import simulate
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "synthetic"

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from pipelines.cli.main import main
-from pipelines.ingest import ingest
-from pipelines.signals import signal_map_from_dict
+from pipelines.recordings.ingest import ingest
+from pipelines.recordings.signals import signal_map_from_dict
 
 MAP = {"channels": {"torque": {"source": "torque", "unit": "N·m"},
                     "speed_in": {"source": "speed_in", "unit": "rpm", "ratio": 2.0}},

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipelines.resample import anti_alias, check_times, clean_order, resample
+from pipelines.recordings.resample import anti_alias, check_times, clean_order, resample
 
 MS = 1_000_000  # ns
 

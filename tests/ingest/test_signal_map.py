@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pipelines.signals import load_signal_map, signal_map_from_dict, template
+from pipelines.recordings.signals import load_signal_map, signal_map_from_dict, template
 from sim.errors import ConfigError
 
 

@@ -11,7 +11,7 @@ import can
 import numpy as np
 import pytest
 
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.frames import FrameTable
 
 #: Start of the synthetic recordings (Unix time, s): a whole millisecond, as BLF stores it.
 T0 = 1_700_000_000.5

@@ -11,8 +11,8 @@ from conftest import random_messages, write_log
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipelines.io.can import _base, iter_frames, read_frames
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.can import _base, iter_frames, read_frames
+from pipelines.recordings.io.frames import FrameTable
 
 FIELDS = ("timestamp", "channel", "arbitration_id", "is_extended", "is_fd", "is_remote",
           "is_error", "dlc", "data")
@@ -58,7 +58,7 @@ def test_small_text_blocks_same_result(recording: tuple[Path, FrameTable],
                                        monkeypatch: pytest.MonkeyPatch) -> None:
     """Scanner blocks (cut at line ends, or BLF stream pieces) do not change the result."""
     path, whole = recording
-    from pipelines.io.can import blf
+    from pipelines.recordings.io.can import blf
 
     monkeypatch.setattr(_base, "TEXT_BLOCK", 1000)
     monkeypatch.setattr(blf, "SCAN_BYTES", 5000)

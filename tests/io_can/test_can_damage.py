@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from conftest import random_messages, write_log
 
-from pipelines.io.can import read_frames
-from pipelines.io.can.blf import FILE_HEADER, OBJ_BASE
-from pipelines.io.frames import FrameTable, RecordingError
+from pipelines.recordings.io.can import read_frames
+from pipelines.recordings.io.can.blf import FILE_HEADER, OBJ_BASE
+from pipelines.recordings.io.frames import FrameTable, RecordingError
 
 
 def _blf(tmp_path: Path, n: int = 6000, name: str = "rec.blf") -> tuple[Path, FrameTable]:

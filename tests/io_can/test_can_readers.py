@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import T0, assert_matches_python_can, random_messages, write_log
 
-from pipelines.io.can import SUPPORTED_SUFFIXES, read_frames
-from pipelines.io.frames import RecordingError
+from pipelines.recordings.io.can import SUPPORTED_SUFFIXES, read_frames
+from pipelines.recordings.io.frames import RecordingError
 
 # Tolerances: the files store µs (ASC, candump, TRC at 3 decimals of ms) or ns (BLF); python-can
 # returns float64 seconds since 1970, whose resolution there is 0.24 µs. 1 µs (2 µs for TRC,

@@ -20,8 +20,8 @@ from cantools.database.conversion import BaseConversion
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipelines.io.can.dbc import CanDecoder, DbcError, UnknownSignalError
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.can.dbc import CanDecoder, DbcError, UnknownSignalError
+from pipelines.recordings.io.frames import FrameTable
 
 DBC = Path(__file__).resolve().parents[2] / "data" / "dbc" / "ptoid_synthetic.dbc"
 

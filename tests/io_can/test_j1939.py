@@ -12,9 +12,9 @@ from cantools.database.can import Database
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipelines.io.can import j1939
-from pipelines.io.can.dbc import CanDecoder
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.can import j1939
+from pipelines.recordings.io.can.dbc import CanDecoder
+from pipelines.recordings.io.frames import FrameTable
 
 DBC = Path(__file__).resolve().parents[2] / "data" / "dbc" / "ptoid_synthetic.dbc"
 

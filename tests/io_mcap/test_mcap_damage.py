@@ -12,9 +12,9 @@ from typing import Literal
 import numpy as np
 import pytest
 
-from pipelines.io.frames import RecordingError
-from pipelines.io.mcap import mcap_contents, read_mcap
-from pipelines.io.mcap_write import blocks, scalars, write_mcap_json
+from pipelines.recordings.io.frames import RecordingError
+from pipelines.recordings.io.mcap import mcap_contents, read_mcap
+from pipelines.recordings.io.mcap_write import blocks, scalars, write_mcap_json
 
 SRC = ["/rig/torque.samples", "/rig/speed.value"]
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from pipelines.io.frames import RecordingError
-from pipelines.io.mcap import JsonDecoderFactory, mcap_contents, read_mcap
-from pipelines.io.mcap_write import (
+from pipelines.recordings.io.frames import RecordingError
+from pipelines.recordings.io.mcap import JsonDecoderFactory, mcap_contents, read_mcap
+from pipelines.recordings.io.mcap_write import (
     FLOAT64_MSGDEF,
     JOINT_STATE_MSGDEF,
     blocks,

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.io.frames import RecordingError
-from pipelines.io.table import read_table, table_contents
+from pipelines.recordings.io.frames import RecordingError
+from pipelines.recordings.io.table import read_table, table_contents
 
 
 @pytest.fixture

@@ -14,8 +14,6 @@ import pytest
 
 from ident import fatigue as F
 from pipelines.cli.main import main
-from pipelines.ingest import ingest
-from pipelines.io.can.registry import read_frames
 from pipelines.live.monitor import (
     Monitor,
     MonitorResult,
@@ -26,8 +24,10 @@ from pipelines.live.monitor import (
     open_bus,
 )
 from pipelines.live.replay import iter_messages, replay
-from pipelines.resample import resample
-from pipelines.stream_resample import StreamResampler
+from pipelines.recordings.ingest import ingest
+from pipelines.recordings.io.can.registry import read_frames
+from pipelines.recordings.resample import resample
+from pipelines.recordings.stream_resample import StreamResampler
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "synthetic"
 RECORDINGS = ["backlash.blf", "slip.blf", "overrun.log", "slip.asc", "hooke.blf",

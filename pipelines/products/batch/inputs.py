@@ -14,9 +14,9 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from pipelines.formats import RECORDING_SUFFIXES
 from pipelines.products.batch.files import BatchError
-from pipelines.sidecar import sidecar_map
+from pipelines.recordings.formats import RECORDING_SUFFIXES
+from pipelines.recordings.sidecar import sidecar_map
 
 __all__ = ["discover", "folder_names", "sidecar_map"]
 

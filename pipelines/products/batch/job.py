@@ -101,7 +101,7 @@ def warm_worker(model: str = "auto", samples: list[tuple[str, str]] | None = Non
     k0 = kernel_count()
     errors: list[str] = []
     from pipelines.analyse import analyse_table
-    from pipelines.ingest import ingest
+    from pipelines.recordings.ingest import ingest
 
     dl = None
     if driveline:
@@ -150,7 +150,7 @@ def warm_info() -> dict[str, Any]:
 def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
     """ingest → fit → fatigue → result.json + cycles.csv (no figures)."""
     from pipelines.analyse import analyse_table, fatigue_summary, fit_row
-    from pipelines.ingest import ingest
+    from pipelines.recordings.ingest import ingest
     from sim.errors import PtoidError
 
     t0 = time.perf_counter()

@@ -92,7 +92,7 @@ def _hash_cached(path: str) -> str:
 
 def _map_fingerprint(path: Path) -> dict[str, Any]:
     """Hash of the map and of the DBC files it names (a changed DBC redoes the batch)."""
-    from pipelines.signals import load_signal_map
+    from pipelines.recordings.signals import load_signal_map
 
     smap = load_signal_map(path)
     dbcs = sorted({*smap.dbc, *(d for v in smap.dbc_per_bus.values() for d in v)})

@@ -31,12 +31,12 @@ import pandas as pd
 from ident.errors import IdentificationError
 from ident.result import FitResult
 from pipelines.analyse import DEFAULT_M
-from pipelines.ingest import IngestReport, ingest
 from pipelines.jsonable import jsonable
 from pipelines.plots import report as G
 from pipelines.products.report import analysis as A
 from pipelines.products.report import html as H
 from pipelines.products.report import io as W
+from pipelines.recordings.ingest import IngestReport, ingest
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline
 from sim.errors import PtoidError

@@ -1,9 +1,9 @@
-"""Vectorised DBC decoding of a :class:`~pipelines.io.frames.FrameTable` into signals.
+"""Vectorised DBC decoding of a :class:`~pipelines.recordings.io.frames.FrameTable` into signals.
 
 cantools parses the DBC file(s); this module turns its model (start bit, length, byte order,
 signedness, float type, scale, offset, multiplexer ids, value tables, J1939 frame format) into
 a decoding plan per message and decodes all frames of a message at once with NumPy
-(:mod:`pipelines.io.can.bits`). No Python runs per frame.
+(:mod:`pipelines.recordings.io.can.bits`). No Python runs per frame.
 
 Matching frames to messages
     Ordinary messages match by exact identifier and frame format (11/29-bit). J1939 / ISOBUS
@@ -38,9 +38,9 @@ import numpy as np
 import pandas as pd
 from cantools.database.can import Database, Message
 
-from pipelines.io.can import j1939
-from pipelines.io.can.bits import BitField, PayloadWords, raw_to_number
-from pipelines.io.frames import FrameTable, SignalSeries
+from pipelines.recordings.io.can import j1939
+from pipelines.recordings.io.can.bits import BitField, PayloadWords, raw_to_number
+from pipelines.recordings.io.frames import FrameTable, SignalSeries
 from sim.errors import PtoidError
 
 #: Bus key of the default DBC(s) in a per-bus specification.
@@ -266,7 +266,8 @@ class CanDecoder:
         is the default for every other bus.
     j1939_ranges : bool
         Turn J1939 "not available"/"error" raw values of unsigned integer signals of J1939
-        messages into NaN with :attr:`SignalSeries.flag` 1/2 (see :mod:`pipelines.io.can.j1939`).
+        messages into NaN with :attr:`SignalSeries.flag` 1/2 (see
+        :mod:`pipelines.recordings.io.can.j1939`).
     strict : bool
         cantools' strict DBC checks.
 

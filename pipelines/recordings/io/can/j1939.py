@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipelines.io.frames import FLAG_ERROR, FLAG_NOT_AVAILABLE, FLAG_VALID  # noqa: F401
+from pipelines.recordings.io.frames import FLAG_ERROR, FLAG_NOT_AVAILABLE, FLAG_VALID  # noqa: F401
 
 #: PF values from here on are PDU2 (PS is part of the PGN).
 PDU2_FIRST_PF = 240

@@ -1,6 +1,6 @@
 """Streaming, gap-aware linear resampling onto the ingest grid, chunk by chunk.
 
-:func:`pipelines.resample.resample` puts a whole channel onto the uniform grid
+:func:`pipelines.recordings.resample.resample` puts a whole channel onto the uniform grid
 ``t_start + round(k · 1e9/rate)`` ns (``k = 0, 1, …``). :class:`StreamResampler` does the same
 for samples that arrive in time order, a few at a time, with bounded memory (it keeps the
 last sample only), and gives **the same floats**: grid points on a sample take its value;

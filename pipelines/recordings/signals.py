@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipelines.units import CHANNEL_QUANTITY, si_factor
+from pipelines.recordings.units import CHANNEL_QUANTITY, si_factor
 from sim.errors import ConfigError
 
 CANONICAL = tuple(CHANNEL_QUANTITY)

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from pipelines.io.frames import FrameTable, RecordingError
+from pipelines.recordings.io.frames import FrameTable, RecordingError
 
 from . import _scan
 from ._base import CanLogReader

@@ -16,7 +16,7 @@ from typing import IO, NamedTuple, cast
 
 import numpy as np
 
-from pipelines.io.frames import FrameTable, ReadReport, RecordingError
+from pipelines.recordings.io.frames import FrameTable, ReadReport, RecordingError
 
 from . import _scan
 

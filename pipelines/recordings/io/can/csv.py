@@ -16,7 +16,7 @@ from collections.abc import Iterator
 import numpy as np
 from numba import njit
 
-from pipelines.io.frames import FrameTable
+from pipelines.recordings.io.frames import FrameTable
 
 from . import _scan
 from ._base import ScanOutputs, TextLogReader

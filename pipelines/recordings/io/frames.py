@@ -2,7 +2,7 @@
 
 ``FrameTable``
     Raw CAN (and CAN FD) frames from any log format, one NumPy column per field. Every reader
-    of :mod:`pipelines.io.can` returns one (or yields several, chunk by chunk).
+    of :mod:`pipelines.recordings.io.can` returns one (or yields several, chunk by chunk).
 ``SignalSeries``
     One decoded signal with its own sample times (irregular, as recorded), produced by the DBC
     decoder, the MCAP reader and the table reader, consumed by the ingest step.

@@ -1,7 +1,8 @@
 """The recording types ptoid reads, by file suffix: the one registry (no imports).
 
-:func:`pipelines.ingest.recording_kind` tells them apart (``.gz`` looked through; a python-can
-CSV log by its header); ``ptoid batch`` finds recordings in folders by these suffixes.
+:func:`pipelines.recordings.ingest.recording_kind` tells them apart (``.gz`` looked through;
+a python-can CSV log by its header); ``ptoid batch`` finds recordings in folders by these
+suffixes.
 """
 
 from __future__ import annotations

@@ -15,18 +15,18 @@ import os
 import pathlib
 from importlib import import_module
 
-from pipelines.io.frames import FrameTable, ReadReport, RecordingError
+from pipelines.recordings.io.frames import FrameTable, ReadReport, RecordingError
 
 from ._base import CanLogReader
 
 #: suffix -> (module, class) of the reader; modules are imported on first use.
 READERS: dict[str, tuple[str, str]] = {
-    ".asc": ("pipelines.io.can.asc", "ASCReader"),
-    ".blf": ("pipelines.io.can.blf", "BLFReader"),
-    ".csv": ("pipelines.io.can.csv", "CSVReader"),
-    ".log": ("pipelines.io.can.candump", "CandumpReader"),
-    ".mf4": ("pipelines.io.can.mf4", "MF4Reader"),
-    ".trc": ("pipelines.io.can.trc", "TRCReader"),
+    ".asc": ("pipelines.recordings.io.can.asc", "ASCReader"),
+    ".blf": ("pipelines.recordings.io.can.blf", "BLFReader"),
+    ".csv": ("pipelines.recordings.io.can.csv", "CSVReader"),
+    ".log": ("pipelines.recordings.io.can.candump", "CandumpReader"),
+    ".mf4": ("pipelines.recordings.io.can.mf4", "MF4Reader"),
+    ".trc": ("pipelines.recordings.io.can.trc", "TRCReader"),
 }
 
 #: Suffixes that may also carry ``.gz`` (MF4 needs a seekable file).

@@ -1,10 +1,10 @@
 """The ingest step: a recording plus a channel map → the canonical signal table.
 
 CAN logs (BLF, ASC, candump, TRC, python-can CSV, MF4) are read into a
-:class:`~pipelines.io.frames.FrameTable` and decoded with the map's DBC(s); MCAP files and
-CSV/Parquet DAQ exports give their signals directly. Each mapped source is converted to SI,
-referred to the reference shaft, checked for timestamp problems and resampled (gap-aware,
-anti-aliased) onto one uniform grid. Everything that happened goes into the
+:class:`~pipelines.recordings.io.frames.FrameTable` and decoded with the map's DBC(s); MCAP
+files and CSV/Parquet DAQ exports give their signals directly. Each mapped source is
+converted to SI, referred to the reference shaft, checked for timestamp problems and
+resampled (gap-aware, anti-aliased) onto one uniform grid. Everything that happened goes into the
 :class:`IngestReport`.
 """
 
@@ -20,16 +20,16 @@ import numpy as np
 import pandas as pd
 
 from ident.signal_table import validate_signal_table
-from pipelines.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
-from pipelines.io.frames import (
+from pipelines.recordings.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
+from pipelines.recordings.io.frames import (
     FLAG_ERROR,
     FLAG_NOT_AVAILABLE,
     ReadReport,
     RecordingError,
     SignalSeries,
 )
-from pipelines.resample import anti_alias, check_times, clean_order, resample
-from pipelines.signals import SignalMap, load_signal_map
+from pipelines.recordings.resample import anti_alias, check_times, clean_order, resample
+from pipelines.recordings.signals import SignalMap, load_signal_map
 from sim.errors import ConfigError
 
 #: default longest interpolated gap, in median source intervals
@@ -153,8 +153,8 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
                   ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool]:
     names = smap.sources
     if kind == "can":
-        from pipelines.io.can.dbc import CanDecoder
-        from pipelines.io.can.registry import read_frames
+        from pipelines.recordings.io.can.dbc import CanDecoder
+        from pipelines.recordings.io.can.registry import read_frames
 
         if not smap.dbc and not smap.dbc_per_bus:
             raise ConfigError("a CAN recording needs a DBC: give dbc = [...] in the channel "
@@ -170,12 +170,12 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
                    zip(unk["bus"], unk["arbitration_id"], unk["count"], strict=True)}
         return series, rep, unknown, bool(frames.absolute)
     if kind == "mcap":
-        from pipelines.io.mcap import read_mcap
+        from pipelines.recordings.io.mcap import read_mcap
 
         series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
         # MCAP log and publish times are ns since the Unix epoch by the format's convention
         return series, rep, {}, True
-    from pipelines.io.table import read_table
+    from pipelines.recordings.io.table import read_table
 
     series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage)
     return series, rep, {}, rep.start_time_ns is not None
@@ -318,12 +318,12 @@ def read_signal_table(path: str | os.PathLike[str],
     """A signal table from a recording (with a channel map) or a saved table.
 
     Without ``signals``, a recording is ingested through its sidecar map
-    ``RECORDING.signals.toml`` (:mod:`pipelines.sidecar`) when there is one; otherwise
+    ``RECORDING.signals.toml`` (:mod:`pipelines.recordings.sidecar`) when there is one; otherwise
     ``path`` must be a CSV/Parquet signal table with ``time`` and the ``required`` channels
     already (as ``ptoid ingest`` writes; ``uniform=False`` accepts any increasing time
     column); with it, the recording is ingested.
     """
-    from pipelines.sidecar import sidecar_map
+    from pipelines.recordings.sidecar import sidecar_map
 
     p = Path(path)
     if signals is not None:

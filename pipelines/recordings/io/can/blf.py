@@ -43,7 +43,7 @@ from typing import IO
 import numpy as np
 from numba import njit
 
-from pipelines.io.frames import FrameTable, RecordingError
+from pipelines.recordings.io.frames import FrameTable, RecordingError
 
 from . import _scan
 from ._base import CanLogReader
