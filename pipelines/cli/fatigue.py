@@ -52,7 +52,9 @@ def register(subparsers: Any) -> None:
         description="Rainflow-count a shaft-torque channel (N·m) and write a JSON report.",
     )
     p.add_argument("input", metavar="INPUT", help="signals table (.csv/.parquet) or recording")
-    p.add_argument("--signals", metavar="MAP", help="signal map for CAN/MCAP recordings")
+    p.add_argument("--signals", metavar="MAP",
+                   help="channel map of a CAN/MCAP recording (default: RECORDING.signals.toml "
+                   "beside the recording)")
     p.add_argument("--channel", default="torque", help="torque column, N·m (default: torque)")
     p.add_argument("--hysteresis", type=float, default=0.0, metavar="H",
                    help="hysteresis gate, N·m (default 0)")
