@@ -202,12 +202,14 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         yy = y0 + d * t + (0.0 if basis is None else e * basis)
         if not vary_offset:
             yy = yy + offsets[seg]
-        # the first interval of every segment (the memory restarts with every segment)
+        # the intervals in time order, and the first one of every segment (the memory
+        # restarts with every segment)
         labs, first = np.unique(lab, return_index=True)
         keep = labs >= 0
         labs, first = labs[keep], first[keep]
         iv_seg = seg[first]
-        seg_first = {int(sg): int(lb) for sg, lb in zip(iv_seg[::-1], labs[::-1], strict=True)}
+        segs, at = np.unique(iv_seg, return_index=True)
+        seg_first = dict(zip(segs.tolist(), labs[at].tolist(), strict=True))
         if pitch == 0.0 and n_iv > 1:
             # a sprag re-engages the free play above the lowest twist before the interval
             # (lowest since the segment began)

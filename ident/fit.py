@@ -43,9 +43,6 @@ Estimator = Literal["auto", "characteristic", "dynamic"]
 NanPolicy = Literal["split", "raise", "omit"]
 
 
-CHANNELS_USED = CHANNELS  # the channels the fit reads (ident.signal_table.CHANNELS)
-
-
 #: simplest first: on (near) ties of BIC the simpler model is preferred
 SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
 #: rough relative cost of fitting a candidate (10-min record: the overrun clutch is fitted at
@@ -145,7 +142,7 @@ def _run(estimator: str, table: pd.DataFrame, model: str, driveline: Driveline |
 
 def nan_spans(table: pd.DataFrame) -> list[tuple[float, float, list[str]]]:
     """The interior NaN runs of the used channels: (first time, last time, channels), s."""
-    cols = [c for c in CHANNELS_USED if c in table.columns]
+    cols = [c for c in CHANNELS if c in table.columns]
     if not cols:
         return []
     vals = table[cols].to_numpy(dtype=float)
@@ -249,11 +246,9 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                   f"{nan_policy!r}")
     table, head, tail = trim_edges(table)
     trimmed = head + tail
-    if len(table) and not np.all(np.isfinite(table[[
-            c for c in CHANNELS_USED if c in table.columns]].to_numpy(dtype=float)),
-            axis=1).any():
-        raise IdentificationError("no sample has every channel finite (" + ", ".join(
-            c for c in CHANNELS_USED if c in table.columns) + ")")
+    cols = [c for c in CHANNELS if c in table.columns]
+    if len(table) and not np.isfinite(table[cols].to_numpy(dtype=float)).all(axis=1).any():
+        raise IdentificationError(f"no sample has every channel finite ({', '.join(cols)})")
     spans = nan_spans(table)
     if spans and nan_policy == "raise":
         a, b, chans = spans[0]
