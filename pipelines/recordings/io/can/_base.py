@@ -18,7 +18,7 @@ import numpy as np
 
 from pipelines.recordings.io.frames import FrameTable, ReadReport, RecordingError
 
-from . import _scan
+from . import _layout
 
 #: Bytes of text handed to a scanner at once (whole lines).
 TEXT_BLOCK = 8 << 20
@@ -140,12 +140,12 @@ class CanLogReader:
         """A block from scanner outputs (first ``n`` rows), copied to compact arrays."""
         fl = flags[:n]
         d = data[:n]
-        width = 64 if n and (np.any(fl & _scan.F_FD) or int(dlc[:n].max()) > 8) else 8
+        width = 64 if n and (np.any(fl & _layout.F_FD) or int(dlc[:n].max()) > 8) else 8
         table = FrameTable(
             timestamp=ts[:n].copy(), channel=chan_idx[:n].astype(np.int16),
             arbitration_id=ident[:n].astype(np.uint32),
-            is_extended=(fl & _scan.F_EXT) != 0, is_fd=(fl & _scan.F_FD) != 0,
-            is_remote=(fl & _scan.F_REMOTE) != 0, is_error=(fl & _scan.F_ERROR) != 0,
+            is_extended=(fl & _layout.F_EXT) != 0, is_fd=(fl & _layout.F_FD) != 0,
+            is_remote=(fl & _layout.F_REMOTE) != 0, is_error=(fl & _layout.F_ERROR) != 0,
             dlc=dlc[:n].copy(), data=np.ascontiguousarray(d[:, :width]),
             channels=tuple(self._names), absolute=self.absolute, source=self.path)
         self.report.frames += n
@@ -205,7 +205,7 @@ class TextLogReader(CanLogReader):
         """
         for block, offset, line0, last in self._text_blocks():
             nl = line_count(block)
-            ts, chan, coff, ident, flags, dlc, data = _scan.new_outputs(nl)
+            ts, chan, coff, ident, flags, dlc, data = _layout.new_outputs(nl)
             out = ScanOutputs(ts, chan, coff, ident, flags, dlc, data,
                               np.zeros(nl, np.int64), np.zeros(nl, np.int64))
             n, nskip, ng = scan(block, line0, out)

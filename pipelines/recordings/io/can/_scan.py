@@ -4,11 +4,8 @@ Every scanner walks a block of whole lines (``uint8`` array) once, without Pytho
 tokens are ``(start, stop)`` byte ranges, numbers are parsed in place. The helpers here are
 small ``inline`` functions; the format modules hold the line grammars.
 
-Output layout shared by the scanners (one row per frame, preallocated to the number of lines):
-
-``ts`` int64 ns, ``chan`` int64 (channel number, or a hash of the channel name with ``coff``
-the byte offset of one occurrence), ``ident`` uint32, ``flags`` uint8 (bit 0 extended,
-1 FD, 2 remote, 3 error), ``dlc`` uint8, ``data`` uint8 (n, 64).
+The output layout shared by the scanners (one row per frame, preallocated to the number of
+lines) and the byte tables live in :mod:`._layout` (no numba there); they are re-exported here.
 """
 
 from __future__ import annotations
@@ -16,29 +13,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-F_EXT = 1
-F_FD = 2
-F_REMOTE = 4
-F_ERROR = 8
-
-#: Value of a hex digit, -1 for any other byte.
-HEXVAL = np.full(256, -1, dtype=np.int8)
-for _i, _c in enumerate(b"0123456789abcdef"):
-    HEXVAL[_c] = _i
-for _i, _c in enumerate(b"ABCDEF"):
-    HEXVAL[_c] = 10 + _i
-
-#: Lengths of the CAN FD DLC codes 0..15.
-DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], dtype=np.int64)
-
-POW10 = np.array([10**k for k in range(19)], dtype=np.int64)
-
-
-def new_outputs(n: int) -> tuple[np.ndarray, ...]:
-    """Preallocated scanner outputs for up to ``n`` frames."""
-    return (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
-            np.zeros(n, np.uint32), np.zeros(n, np.uint8), np.zeros(n, np.uint8),
-            np.zeros((n, 64), np.uint8))
+from ._layout import (  # noqa: F401  (re-exported: the format modules use them)
+    DLC2LEN,
+    F_ERROR,
+    F_EXT,
+    F_FD,
+    F_REMOTE,
+    HEXVAL,
+    POW10,
+    new_outputs,
+)
 
 
 @njit(cache=True, inline="always")

@@ -38,16 +38,16 @@ import datetime
 import struct
 import zlib
 from collections.abc import Iterator
-from typing import IO
+from types import ModuleType
+from typing import IO, Any
 
 import numpy as np
-from numba import njit
 
 from pipelines.recordings.io.frames import FrameTable, RecordingError
 
-from . import _scan
+from . import _layout
 from ._base import CanLogReader
-from ._scan import F_ERROR, F_EXT, F_FD, F_REMOTE
+from ._layout import DLC2LEN, F_ERROR, F_EXT, F_FD, F_REMOTE
 
 FILE_HEADER = struct.Struct("<4sLBBBBBBBBQQLL8H8H")
 OBJ_BASE = struct.Struct("<4sHHLL")
@@ -61,156 +61,162 @@ MAX_CONTAINER = 1 << 26
 SCAN_BYTES = 8 << 20
 #: Smallest object that yields a frame (base header 16 + v1 header 16 + 16 bytes).
 MIN_FRAME_OBJECT = 48
+#: Read the object stream with :func:`scan_runs` first (False: the compiled scanner only;
+#: the tests compare the two).
+VECTORISED = True
+#: :func:`scan_runs` hands over to the compiled scanner when, after this many runs, a run
+#: holds fewer objects than this on average (a stream of mixed object sizes).
+SHORT_RUNS = 64
+#: Bytes after an object's base and object headers that each frame type needs (as checked by
+#: the compiled scanner): CAN_MESSAGE(2), CAN_ERROR_EXT, CAN_FD_MESSAGE, CAN_FD_MESSAGE_64.
+_FRAME_BODY = {1: 16, 86: 16, 73: 32, 100: 84, 101: 40}
+_BASE_HEADER = struct.Struct("<HHLL")  # after "LOBJ": header size, version, object size, type
 
 
-@njit(cache=True, inline="always")
-def _u16(b: np.ndarray, p: int) -> int:
-    return int(np.int64(b[p]) | (np.int64(b[p + 1]) << 8))
+def _compiled() -> ModuleType:
+    """The numba scanner (imported, and its cached machine code loaded, on first use)."""
+    from . import _blf_compiled
+
+    return _blf_compiled
 
 
-@njit(cache=True, inline="always")
-def _u32(b: np.ndarray, p: int) -> int:
-    return int(np.int64(b[p]) | (np.int64(b[p + 1]) << 8) | (np.int64(b[p + 2]) << 16)
-               | (np.int64(b[p + 3]) << 24))
+def scan_runs(buf: bytes, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.ndarray,
+              flags: np.ndarray, dlc: np.ndarray, data: np.ndarray
+              ) -> tuple[int, int, bool, int]:
+    """Scan complete objects from ``pos`` run by run, vectorised.
 
+    A run is a sequence of back-to-back objects with the same 16-byte base header (signature,
+    header size and version, object size, type): an array view at the object size's stride,
+    decoded with a few NumPy operations. Between runs the next object is looked for as the
+    compiled scanner does (up to 4 padding bytes). Outputs are written from row 0 exactly as
+    :func:`pipelines.recordings.io.can._blf_compiled.scan` writes them.
 
-@njit(cache=True, inline="always")
-def _i64(b: np.ndarray, p: int) -> int:
-    return _u32(b, p) | (_u32(b, p + 4) << 32)
-
-
-@njit(cache=True, inline="always")
-def _is_lobj(b: np.ndarray, k: int) -> bool:
-    return b[k] == 76 and b[k + 1] == 79 and b[k + 2] == 66 and b[k + 3] == 74
-
-
-@njit(cache=True)
-def resync(b: np.ndarray, pos: int) -> int:
-    """First plausible object header at or after ``pos`` (-1 if none)."""
-    size = b.size
-    for k in range(pos, size - 15):
-        if _is_lobj(b, k):
-            hsize = _u16(b, k + 4)
-            hver = _u16(b, k + 6)
-            osize = _u32(b, k + 8)
-            if (hver == 1 and hsize == 32) or (hver == 2 and hsize == 40):
-                if hsize <= osize <= MAX_OBJECT:
-                    return k
-    return -1
-
-
-@njit(cache=True)
-def scan(b: np.ndarray, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.ndarray,
-         flags: np.ndarray, dlc: np.ndarray, data: np.ndarray
-         ) -> tuple[int, int, int, int]:
-    """Scan complete objects from ``pos``.
-
-    Returns ``(frames, pos, status, skipped)``: status 0 means every complete object was read
-    and ``pos`` is the start of the incomplete rest; 1 means a damaged object at ``pos``.
+    Returns
+    -------
+    frames, pos, finished, skipped : int, int, bool, int
+        ``finished``: every complete object was read and ``pos`` is the start of the
+        incomplete rest (the compiled scanner's status 0). Otherwise the stream is damaged at
+        ``pos``, or made of short runs, or holds an object this path does not decode the
+        same way (an FD-64 payload running past its object): the compiled scanner carries on
+        from ``pos``, and says where the damage is.
     """
+    size = len(buf)
     n = 0
     skipped = 0
-    size = b.size
+    runs = 0
     while True:
         if pos + 16 > size:
-            return n, pos, 0, skipped
-        found = -1
-        for k in range(pos, min(pos + 5, size - 3)):
-            if _is_lobj(b, k):
-                found = k
-                break
-        if found < 0:
-            return n, pos, 1, skipped
-        pos = found
+            return n, pos, True, skipped
+        k = buf.find(b"LOBJ", pos, min(pos + 5, size - 3) + 3)
+        if k < 0:
+            return n, pos, False, skipped
+        pos = k
         if pos + 16 > size:
-            return n, pos, 0, skipped
-        hsize = _u16(b, pos + 4)
-        hver = _u16(b, pos + 6)
-        osize = _u32(b, pos + 8)
-        otype = _u32(b, pos + 12)
+            return n, pos, True, skipped
+        hsize, hver, osize, otype = _BASE_HEADER.unpack_from(buf, pos + 4)
         if osize < 16 or osize < hsize or osize > MAX_OBJECT:
-            return n, pos, 1, skipped
-        nxt = pos + osize
-        if nxt > size:
-            return n, pos, 0, skipped
-        p = pos + 16
-        if hver == 1:
-            p_end = p + 16
-        elif hver == 2:
-            p_end = p + 24
-        else:
-            skipped += 1
-            pos = nxt
+            return n, pos, False, skipped
+        if pos + osize > size:
+            return n, pos, True, skipped
+        if runs >= SHORT_RUNS and n + skipped < SHORT_RUNS * runs:
+            return n, pos, False, skipped
+        runs += 1
+        length = _run_length(buf, pos, osize, (size - pos) // osize)
+        end = pos + length * osize
+        hoff = 32 if hver == 1 else 40 if hver == 2 else 0
+        need = _FRAME_BODY.get(otype)
+        if hoff == 0 or need is None:  # another header version or object type: skipped
+            skipped += length
+            pos = end
             continue
-        if p_end > nxt:
-            return n, pos, 1, skipped
-        oflags = _u32(b, p)
-        t = _i64(b, p + 8)
-        p = p_end
-        tns = t * 10000 if oflags == 1 else t
-        if otype == 1 or otype == 86:  # CAN_MESSAGE, CAN_MESSAGE2
-            if p + 16 > nxt:
-                return n, pos, 1, skipped
-            cid = _u32(b, p + 4)
-            fl = F_EXT if cid & 0x80000000 else 0
-            if b[p + 2] & 0x80:
-                fl |= F_REMOTE
-            chan[n] = _u16(b, p)
-            dlc[n] = b[p + 3]
-            for k in range(8):
-                data[n, k] = b[p + 8 + k]
-        elif otype == 73:  # CAN_ERROR_EXT
-            if p + 32 > nxt:
-                return n, pos, 1, skipped
-            cid = _u32(b, p + 16)
-            fl = F_ERROR | (F_EXT if cid & 0x80000000 else 0)
-            chan[n] = _u16(b, p)
-            d = b[p + 10]
-            dlc[n] = d
-            for k in range(min(d, 8)):
-                data[n, k] = b[p + 24 + k]
-        elif otype == 100:  # CAN_FD_MESSAGE
-            if p + 84 > nxt:
-                return n, pos, 1, skipped
-            cid = _u32(b, p + 4)
-            fl = F_EXT if cid & 0x80000000 else 0
-            if b[p + 2] & 0x80:
-                fl |= F_REMOTE
-            fdf = b[p + 13]
-            if fdf & 1:
-                fl |= F_FD
-            chan[n] = _u16(b, p)
-            dlc[n] = _scan.DLC2LEN[b[p + 3] & 15]
-            valid = min(b[p + 14], 64)
-            for k in range(valid):
-                data[n, k] = b[p + 20 + k]
-        elif otype == 101:  # CAN_FD_MESSAGE_64
-            if p + 40 > nxt:
-                return n, pos, 1, skipped
-            cid = _u32(b, p + 4)
-            fl = F_EXT if cid & 0x80000000 else 0
-            f64 = _u32(b, p + 12)
-            if f64 & 0x0010:
-                fl |= F_REMOTE
-            if f64 & 0x1000:
-                fl |= F_FD
-            chan[n] = b[p]
-            dlc[n] = _scan.DLC2LEN[b[p + 1] & 15]
-            valid = b[p + 2]
-            ext_off = b[p + 35]
-            lim = (ext_off if ext_off else osize) - hsize - 40
-            m = min(valid, lim, 64)
-            for k in range(max(m, 0)):
-                data[n, k] = b[p + 40 + k]
-        else:
-            skipped += 1
-            pos = nxt
-            continue
-        ts[n] = tns
-        ident[n] = cid & 0x1FFFFFFF
-        flags[n] = fl
-        n += 1
-        pos = nxt
+        if hoff + need > osize:  # the object is too small for its header or its type
+            return n, pos, False, skipped
+        got = _decode_run(buf, pos, length, osize, hsize, otype, hoff,
+                          (ts, chan, ident, flags, dlc, data), n)
+        if not got:
+            return n, pos, False, skipped
+        n += length
+        pos = end
+
+
+def _run_length(buf: bytes, pos: int, osize: int, rows: int) -> int:
+    """Objects from ``pos`` on, at a stride of ``osize``, whose base header equals the first
+    one's (at most ``rows``), compared in growing windows."""
+    head = np.ndarray((rows, 2), "<u8", buffer=buf, offset=pos, strides=(osize, 8))
+    first0, first1 = head[0, 0], head[0, 1]
+    done = 0
+    window = 256
+    while done < rows:
+        stop = min(rows, done + window)
+        same = (head[done:stop, 0] == first0) & (head[done:stop, 1] == first1)
+        if not same.all():
+            return done + int(np.argmin(same))
+        done = stop
+        window *= 4
+    return rows
+
+
+def _decode_run(buf: bytes, pos: int, length: int, osize: int, hsize: int, otype: int,
+                hoff: int, out: tuple[np.ndarray, ...], n: int) -> bool:
+    """Decode ``length`` frames of one type from ``pos`` into rows ``n:`` of ``out``.
+
+    False (nothing written that counts) for an FD-64 payload that would run past its object.
+    """
+    ts, chan, ident, flags, dlc, data = out
+
+    def col(dtype: str, off: int) -> np.ndarray[Any, Any]:
+        return np.ndarray((length,), dtype, buffer=buf, offset=pos + off, strides=(osize,))
+
+    def window(off: int, width: int) -> np.ndarray[Any, Any]:
+        return np.ndarray((length, width), np.uint8, buffer=buf, offset=pos + off,
+                          strides=(osize, 1))
+
+    p = hoff
+    rows = slice(n, n + length)
+    if otype == 101:
+        valid = col("u1", p + 2).astype(np.int64)
+        ext_off = col("u1", p + 35).astype(np.int64)
+        lim = np.where(ext_off != 0, ext_off, osize) - hsize - 40
+        m = np.maximum(np.minimum(np.minimum(valid, lim), 64), 0)
+        width = min(64, osize - p - 40)
+        top = int(m.max()) if length else 0
+        if top > width:
+            return False
+        if top:
+            keep = np.arange(top) < m[:, None]
+            data[rows, :top] = np.where(keep, window(p + 40, top), 0)
+        f64 = col("<u4", p + 12)
+        fl = (np.where(f64 & 0x0010, F_REMOTE, 0) | np.where(f64 & 0x1000, F_FD, 0))
+        chan[rows] = col("u1", p)
+        dlc[rows] = DLC2LEN[col("u1", p + 1) & 15]
+        cid = col("<u4", p + 4)
+    elif otype == 73:
+        cid = col("<u4", p + 16)
+        fl = np.full(length, F_ERROR)
+        d = col("u1", p + 10)
+        chan[rows] = col("<u2", p)
+        dlc[rows] = d
+        keep = np.arange(8) < np.minimum(d, 8)[:, None]
+        data[rows, :8] = np.where(keep, window(p + 24, 8), 0)
+    else:
+        cid = col("<u4", p + 4)
+        fl = np.where(col("u1", p + 2) & 0x80, F_REMOTE, 0)
+        chan[rows] = col("<u2", p)
+        if otype == 100:
+            fl |= np.where(col("u1", p + 13) & 1, F_FD, 0)
+            dlc[rows] = DLC2LEN[col("u1", p + 3) & 15]
+            valid = np.minimum(col("u1", p + 14), 64)
+            keep = np.arange(64) < valid[:, None]
+            data[rows] = np.where(keep, window(p + 20, 64), 0)
+        else:  # CAN_MESSAGE, CAN_MESSAGE2
+            dlc[rows] = col("u1", p + 3)
+            data[rows, :8] = window(p + 8, 8)
+    fl = fl | np.where(cid & 0x80000000, F_EXT, 0)
+    t = col("<i8", 24)
+    ts[rows] = np.where(col("<u4", 16) == 1, t * 10000, t)
+    ident[rows] = cid & 0x1FFFFFFF
+    flags[rows] = fl
+    return True
 
 
 def systemtime_ns(st: tuple[int, ...]) -> int | None:
@@ -373,18 +379,25 @@ class BLFReader(CanLogReader):
         self._stream_size = 0
         b = np.frombuffer(buf, np.uint8)
         cap = b.size // MIN_FRAME_OBJECT + 1
-        ts, chan, _coff, ident, flags, dlc, data = _scan.new_outputs(cap)
+        ts, chan, _coff, ident, flags, dlc, data = _layout.new_outputs(cap)
         pos = 0
+        kern = None
         if self._resync and b.size:
-            k = resync(b, 0)
+            kern = _compiled()
+            k = kern.resync(b, 0)
             if k < 0:
                 k = max(b.size - 15, 0)
             pos = k
             self._resync = False
         n = 0
-        while True:
-            m, pos, status, skipped = scan(b, pos, ts[n:], chan[n:], ident[n:], flags[n:],
-                                           dlc[n:], data[n:])
+        finished = False
+        if VECTORISED:
+            n, pos, finished, skipped = scan_runs(buf, pos, ts, chan, ident, flags, dlc, data)
+            self.report.skipped_lines += skipped
+        while not finished:
+            kern = kern or _compiled()
+            m, pos, status, skipped = kern.scan(b, pos, ts[n:], chan[n:], ident[n:],
+                                                flags[n:], dlc[n:], data[n:])
             n += m
             self.report.skipped_lines += skipped
             if status == 0:
@@ -393,7 +406,7 @@ class BLFReader(CanLogReader):
             self._damage(f"damaged object at byte {pos} of the object stream (log container "
                          f"at byte {where})")
             self.report.garbled.append((where, b[pos:pos + 16].tobytes().hex()))
-            k = resync(b, pos + 1)
+            k = kern.resync(b, pos + 1)
             if k < 0:
                 pos = max(b.size - 15, pos + 1)
                 self._resync = True
