@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from ident.laws import engagement_memory
+from ident.models import Candidate, candidate
 from ident.twist import TwistRecord
 
 
@@ -94,7 +95,7 @@ def engaged_intervals(torque: np.ndarray, threshold: float, min_gap: int = 5,
     return lab
 
 
-def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarray,
+def data_start(model: str | Candidate, rec: TwistRecord, threshold: float, offsets: np.ndarray,
                vary_offset: bool, drift: float, vary_drift: bool,
                gap_known: float | None = None, vary_scale: bool = False,
                pitch: float = np.inf) -> dict[str, float | np.ndarray]:
@@ -130,14 +131,10 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         ``k``, ``c``, ``offsets`` (array), ``drift``, ``scale``, and ``gap`` (γ0 for backlash
         and free play, else 0), ``k1`` for hardening.
     """
+    cand = candidate(model)
     tq, y0, yd, t, seg = rec.torque, rec.twist, rec.twist_rate, rec.time, rec.segment
     nseg = rec.n_segments
-    if model in ("linear", "hardening"):
-        m = np.ones(tq.size, dtype=bool)
-    elif model == "backlash":
-        m = np.abs(tq) > threshold
-    else:
-        m = tq > threshold
+    m = cand.loaded(tq, threshold)
     ym = y0[m].copy()
     if not vary_drift:
         ym += drift * t[m]
@@ -149,7 +146,7 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
     basis = rec.scale_basis if vary_scale else None
     if basis is not None:
         cols.append(basis[m])
-    memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
+    memory = cand.overrun and bool(np.isfinite(pitch))
     lab = engaged_intervals(tq, threshold, segment=seg) if memory else None
     n_iv = 0
     if lab is not None:
@@ -160,16 +157,16 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         for s in range(nseg):
             cols.append((seg[m] == s).astype(float))
     gap_col = None
-    if model == "backlash" and gap_known is None:
+    if cand.gap is not None and cand.two_sided and gap_known is None:
         gap_col = len(cols)
         cols.append(np.sign(tq[m]))
-    elif model == "freeplay-overrun" and gap_known is None and not vary_offset and not memory:
+    elif cand.gap is not None and gap_known is None and not vary_offset and not memory:
         gap_col = len(cols)
         cols.append(np.ones(int(m.sum())))
     rhs = tq[m].copy()
-    if gap_known is not None and model == "backlash":
+    if gap_known is not None and cand.two_sided:
         cols[0] = ym - gap_known * np.sign(tq[m])
-    elif gap_known is not None and model == "freeplay-overrun":
+    elif gap_known is not None and cand.gap is not None:
         cols[0] = ym - gap_known
     a = np.column_stack(cols)
     if lab is not None:
@@ -222,7 +219,7 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
                      if seg_first.get(int(sg)) != int(lb)]
             if later and gap_known is None:
                 g = np.median([eng[lb] - run_min[a] for lb, a in later])
-                gap = max(float(g), 0.0) if model == "freeplay-overrun" else 0.0
+                gap = max(float(g), 0.0) if cand.gap is not None else 0.0
         if vary_offset:
             # before a segment's first reset its engagement lies at y = gap − offset
             off = np.full(nseg, gap - float(eng[0]))
@@ -235,7 +232,7 @@ def data_start(model: str, rec: TwistRecord, threshold: float, offsets: np.ndarr
         gap = float(-x[gap_col] / k)
     out: dict[str, float | np.ndarray] = {"k": k, "c": c, "offsets": np.asarray(off),
                                           "drift": d, "gap": max(gap, 0.0), "scale": e}
-    if model == "hardening":
+    if cand.hardening:
         yy = y0 + off[seg] + d * t + (0.0 if basis is None else e * basis)
         a2 = np.column_stack([yy, 0.5 * yy * np.abs(yy), yd])
         x2 = trimmed_lstsq(a2, tq)
@@ -271,7 +268,7 @@ def _hard_fit(backlash: bool, u: np.ndarray, yd: np.ndarray, tq: np.ndarray, tt:
     return k, c, tt - (k * b1 + c * b2)
 
 
-def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
+def grid_thresholds(model: str | Candidate, rec: TwistRecord, idx: np.ndarray, gap0: float,
                     vary_gap: bool, offset0: float, vary_offset: bool, offsets: np.ndarray,
                     drift: float, scale: float, twist_scale: float = 0.0,
                     pitch: float = np.inf, smooth_twist: np.ndarray | None = None
@@ -316,7 +313,8 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
         base = base + twist_scale * rec.scale_basis[idx]
     if rec.scale_rate is not None and twist_scale != 0.0:
         yd = yd + twist_scale * rec.scale_rate[idx]
-    memory = model in ("overrun", "freeplay-overrun") and np.isfinite(pitch)
+    cand = candidate(model)
+    memory = cand.overrun and bool(np.isfinite(pitch))
     mbase = base
     if memory and smooth_twist is not None:
         mbase = base + (smooth_twist[idx] - rec.twist[idx])
@@ -331,14 +329,14 @@ def grid_thresholds(model: str, rec: TwistRecord, idx: np.ndarray, gap0: float,
             if memory:
                 u = u - engagement_memory(mbase + shift, pitch, segment=seg)
             for g in gaps:
-                k, c, sse = _hard_fit(model == "backlash", u, yd, tq, tt, float(g))
+                k, c, sse = _hard_fit(cand.two_sided, u, yd, tq, tt, float(g))
                 if k > 0 and sse < best["sse"]:
                     best.update(gap=float(g), offset=float(o), k=k, c=c, sse=sse)
 
     g_lo = max(gap0, 1e-4 * scale)
     gaps = np.geomspace(g_lo / 3.0, 3.0 * g_lo, 17) if vary_gap else np.array([gap0])
-    if model == "freeplay-overrun" or model == "backlash":
-        gaps = np.concatenate(([0.0], gaps)) if vary_gap else gaps
+    if vary_gap:
+        gaps = cand.grid_gaps(gaps)
     offs = offset0 + np.linspace(-1.5, 1.5, 13) * width if vary_offset else np.array([offset0])
     run(gaps, offs)
     # finer grid around the best point

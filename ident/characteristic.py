@@ -81,8 +81,8 @@ from ident.char_start import data_start, grid_thresholds, noise_scale, normal_ls
 from ident.drift import DEFAULT_TAU
 from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
-from ident.laws import LAW_CODES, residual_kernel, slip_stick_law
-from ident.models import MODELS
+from ident.laws import residual_kernel, slip_stick_law
+from ident.models import Candidate, candidate
 from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
 
@@ -104,8 +104,6 @@ FINAL_SAMPLES = 60_000
 #: within what a speed sensor's scale error can be, and its uncertainty goes into the
 #: intervals of ``k``.
 SCALE_PRIOR = 0.005
-#: the models with an overrun clutch (they carry ``pitch``)
-OVERRUN_MODELS = ("overrun", "freeplay-overrun")
 
 
 def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool = False,
@@ -127,24 +125,7 @@ def default_parameters(model: str, n_segments: int = 1, twist_from_angles: bool 
     p = lmfit.Parameters()
     p.add("k", value=1.0, min=0.0)
     p.add("c", value=0.0, min=0.0)
-    if model == "backlash":
-        p.add("backlash", value=0.0, min=0.0)
-    if model == "freeplay-overrun":
-        p.add("freeplay", value=0.0, min=0.0)
-    if model == "slip":
-        p.add("slip_torque", value=1.0, min=0.0)
-        p.add("breakaway_torque", value=1.0, min=0.0, vary=False)
-    if model == "hardening":
-        # a hardening spring: softening is not in the model set, so k1 ≥ 0 (on linear data
-        # k1 sits at its bound and the linear model wins by BIC)
-        p.add("k1", value=0.0, min=0.0)
-    if model in ("backlash",) + OVERRUN_MODELS:
-        # where the shaft opens the true torque is zero: the transducer's zero offset is
-        # seen there, and left out it would bend the law (k, the gap) to carry it
-        p.add("torque_offset", value=0.0)
-    p.add("overrun", value=1.0 if model in OVERRUN_MODELS else 0.0, vary=False)
-    if model in OVERRUN_MODELS:
-        p.add("pitch", value=math.inf, min=0.0, vary=False)
+    candidate(model).add_parameters(p)
     p.add("twist_offset", value=0.0, vary=not twist_from_angles)
     p.add("twist_drift", value=0.0, vary=not twist_from_angles)
     p.add("twist_scale", value=0.0, vary=scale_basis and not twist_from_angles)
@@ -188,8 +169,9 @@ class _Problem:
     def __init__(self, model: str, rec: TwistRecord, sigma: float, idx: np.ndarray | None,
                  slip: SlipSegmentation | None = None, pitch: float = math.inf,
                  smooth: tuple[np.ndarray, np.ndarray] | None = None):
-        self.model = model
-        self.code = LAW_CODES[model]
+        self.cand = candidate(model)
+        self.model = self.cand.name
+        self.code = self.cand.law_code
         self.sigma = sigma
         sl = slice(None) if idx is None else idx
         self.idx = idx
@@ -213,7 +195,7 @@ class _Problem:
         self.eps = 0.0
         self.slip = slip
         self.pitch = pitch
-        self.memory = model in OVERRUN_MODELS and np.isfinite(pitch)
+        self.memory = self.cand.overrun and bool(np.isfinite(pitch))
         self.out = np.empty_like(self.tq)
         self.mem = np.zeros_like(self.tq)
         #: Gaussian priors (name → (mean, SD)) appended to the residual as pseudo-residuals
@@ -241,7 +223,7 @@ class _Problem:
         engagement memory (overrun models) or the current stuck segment's accumulated slip
         (slip)."""
         y, yd = self.twist(v)
-        if self.model == "slip":
+        if self.cand.slip:
             off = segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
                                   self.n_sseg)
             return y + off[self.sseg], yd
@@ -266,7 +248,7 @@ class _Problem:
     def predict(self, p: lmfit.Parameters | dict[str, float]) -> np.ndarray:
         v = p.valuesdict() if isinstance(p, lmfit.Parameters) else p
         y, yd = self.twist(v)
-        if self.model == "slip":
+        if self.cand.slip:
             off = segment_offsets(self.tq, y, yd, self.sseg, self.stuck, v["k"], v["c"],
                                   self.n_sseg)
             return slip_stick_law(y + off[self.sseg], yd, self.sign, k=v["k"], c=v["c"],
@@ -275,7 +257,7 @@ class _Problem:
         return self.out
 
     def _fused(self, v: dict[str, float]) -> np.ndarray:
-        gap = v.get("backlash", 0.0) if self.code == 1 else v.get("freeplay", 0.0)
+        gap = v.get(self.cand.gap, 0.0) if self.cand.gap is not None else 0.0
         b = float(v.get("torque_offset", 0.0))
         tq = self.tq if b == 0.0 else self.tq - b
         residual_kernel(self.code, float(v["k"]), float(v["c"]), float(gap),
@@ -289,7 +271,7 @@ class _Problem:
         return self.r
 
     def residual(self, p: lmfit.Parameters | dict[str, float]) -> np.ndarray:
-        if self.model == "slip":
+        if self.cand.slip:
             r = (self.tq - self.predict(p)) / self.sigma
         else:
             v0 = p.valuesdict() if isinstance(p, lmfit.Parameters) else p
@@ -560,9 +542,10 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         Missing channels, NaN runs (``nan_policy="raise"``), constant signals, unknown model.
     """
     t_start = _time.perf_counter()
-    if model not in MODELS:
-        raise IdentificationError(f"unknown model {model!r}; expected one of "
-                                  f"{', '.join(MODELS)}")
+    try:
+        cand = candidate(model)
+    except KeyError as e:
+        raise IdentificationError(e.args[0]) from None
     rkey = ("record", id(table), twist_source, nan_policy, lowpass)
     rec = cache.get(rkey) if cache is not None else None
     if rec is None:
@@ -584,14 +567,14 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         if cache is not None:
             cache[skey] = sigma
     pitches: list[float] = [math.inf]
-    if model in OVERRUN_MODELS:
+    if cand.overrun:
         if pitch is not None:
             pitches = [float(pitch)]
         elif params is not None and "pitch" in params:
             pitches = [float(params["pitch"].value)]
         else:
             pitches = [math.inf, 0.0]
-            if (model == "freeplay-overrun" and rec.source == "speeds"
+            if (cand.gap is not None and rec.source == "speeds"
                     and not (params is not None and "twist_offset" in params
                              and not params["twist_offset"].vary)):
                 # with a speed-integrated twist and p = ∞ the free play is the offset's
@@ -605,7 +588,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
         skew = _skew_columns(rec, _subsample(rec.torque.size, FINAL_SAMPLES), skew_se)
         if cache is not None:
             cache[kkey] = skew
-    outs = [_fit_one(rec, sigma, model, params, method, global_stage, pp, drift_tau, cache,
+    outs = [_fit_one(rec, sigma, cand, params, method, global_stage, pp, drift_tau, cache,
                      skew) for pp in pitches]
     out = min(outs, key=lambda o: o.bic)
     if len(outs) > 1:
@@ -616,7 +599,7 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     return out
 
 
-def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameters | None,
+def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
              drift_tau: float | None = None, cache: dict[Any, Any] | None = None,
              skew: list[tuple[float, np.ndarray, np.ndarray]] | None = None
@@ -624,6 +607,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     """One model with a given clutch pitch (see :func:`fit_characteristic`); ``skew``: the
     alignment sensitivities on the final samples (:func:`_skew_columns`)."""
     span = float(np.ptp(rec.torque))
+    model = cand.name
     p = default_parameters(model, rec.n_segments, rec.source == "angles",
                            rec.scale_basis is not None)
     given = _merge(p, params)
@@ -649,25 +633,11 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
                              "threshold": threshold}
     unident: dict[str, str] = {}
     times: dict[str, float] = {}
-    gap_name = {"backlash": "backlash", "freeplay-overrun": "freeplay"}.get(model)
+    gap_name = cand.gap
     n_all = rec.torque.size
 
     # ---- identifiability of the structure ---------------------------------------------------
-    if model == "backlash":
-        npos = int(np.count_nonzero(rec.torque > threshold))
-        nneg = int(np.count_nonzero(rec.torque < -threshold))
-        if min(npos, nneg) < max(20, rec.torque.size // 1000):
-            unident["backlash"] = (
-                "unidentifiable: the torque never reverses, so the dead band is never crossed "
-                f"({npos} samples above +{threshold:.3g} N·m, {nneg} below −{threshold:.3g} "
-                "N·m); backlash and twist_offset are not separable")
-    if model == "freeplay-overrun" and vary_off and p["freeplay"].vary and pitch != 0.0:
-        unident["freeplay"] = (
-            "unidentifiable: with a speed-integrated twist and an overrun clutch of pitch "
-            f"{pitch:g} rad the free play and the twist offset enter only as twist_offset − "
-            "freeplay; record the angles or fix twist_offset (the static deflection) to "
-            "separate them (a sprag, pitch 0, separates them by its resets); the engagement "
-            "twist of the integrated twist is in extra['engagement_twist']")
+    unident.update(cand.check_structure(rec.torque, threshold, p, pitch))
     for pname in unident:
         p[pname].set(value=0.0, vary=False)
 
@@ -678,7 +648,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     # shows, and settle on the wrong branch (a large offset and a low k). The threshold
     # laws do not: the linear spline absorbs part of their contact events.
     warm = None
-    if drift_tau and rec.source == "speeds" and cache is not None and model == "hardening" \
+    if drift_tau and rec.source == "speeds" and cache is not None and cand.hardening \
             and ("linear_spline", drift_tau) in cache:
         from ident.drift import evaluate_spline
 
@@ -695,7 +665,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     t0 = _time.perf_counter()
     slip = None
     off0 = _offsets(p, rec.n_segments)
-    if model == "slip":
+    if cand.slip:
         slip, k_s, c_s, d_s, e_s, soff = detect_slip(
             rec, sigma, vary_drift=vary_drift, drift=p["twist_drift"].value,
             vary_scale=vary_scale)
@@ -734,16 +704,16 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     set_start("c", max(float(start["c"]), 0.0))
     set_start("twist_drift", float(start["drift"]))
     set_start("twist_scale", float(start.get("scale", 0.0)))
-    if model != "slip":
+    if not cand.slip:
         offs = np.asarray(start["offsets"])
         set_start("twist_offset", float(offs[0]))
         for i in range(1, rec.n_segments):
             set_start(f"twist_offset_{i}", float(offs[i]))
     if gap_name and gap_name not in unident:
         set_start(gap_name, float(start["gap"]))
-    if model == "hardening":
+    if cand.hardening:
         set_start("k1", float(start.get("k1", 0.0)))
-    if model == "slip" and "slip_torque" not in unident:
+    if cand.slip and "slip_torque" not in unident:
         set_start("slip_torque", float(start["slip_torque"]))
     if given & {n for n in p if p[n].vary}:
         # multi-start: the caller's start values against the data's, on the hard law
@@ -759,7 +729,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     times["start"] = _time.perf_counter() - t0
 
     prior = {"twist_scale": (0.0, SCALE_PRIOR)} if p["twist_scale"].vary else {}
-    smooth = _smoothed(rec) if model in OVERRUN_MODELS and np.isfinite(pitch) else None
+    smooth = _smoothed(rec) if cand.overrun and np.isfinite(pitch) else None
     extra["priors"] = prior
 
     # ---- global stage on the thresholds -----------------------------------------------------
@@ -770,7 +740,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     yscale = float(np.std(rec.twist[idx] - np.polyval(np.polyfit(tt, rec.twist[idx], 1), tt)))
     yscale = max(yscale, 1e-9)
     grid_gap = bool(gap_name and p[gap_name].vary and p[gap_name].expr is None)
-    grid_off = bool(model in ("backlash",) + OVERRUN_MODELS and vary_off
+    grid_off = bool(cand.opens and vary_off
                     and p["twist_offset"].expr is None)
     if global_stage and (grid_gap or grid_off):
         best = grid_thresholds(model, rec, idx, p[gap_name].value if gap_name else 0.0,
@@ -792,7 +762,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     t0 = _time.perf_counter()
     nfev = 0
     schedule: list[float] = []
-    if model in ("backlash",) + OVERRUN_MODELS:
+    if cand.opens:
         sub = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch,
                        smooth)
         sub.prior = prior
@@ -844,34 +814,29 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
     if p["k"].vary and p["k"].value <= 0:
         success = False
         messages.append("k is not positive: the torque does not follow the twist")
-    if model == "slip" and slip is not None and slip.n_events:
+    if cand.slip and slip is not None and slip.n_events:
         v = p.valuesdict()
         offs = full.slip_offsets(v)
         extra["segment_offsets"] = offs.tolist()
         p["twist_offset"].set(value=float(offs[0]), vary=False)
         _breakaway(p, full, slip, sigma, extra)
-    elif model == "slip":
+    elif cand.slip:
         p["breakaway_torque"].set(expr="slip_torque")
-    if model in ("backlash",) + OVERRUN_MODELS:
+    if cand.opens:
         engaged = np.abs(law) > 1e-9 * max(span, 1.0)
         extra["disengaged_share"] = float(np.mean(~engaged))
         extra["engaged"] = engaged
         extra["engaged_time"] = full.t.copy()  # the sample times of the mask, s
-    if model in OVERRUN_MODELS and full.memory:
+    if cand.overrun and full.memory:
         mem = full.mem
         resets = int(np.count_nonzero(np.abs(np.diff(mem)) > 0.0))
         moved = float(np.ptp(mem))
         extra.update(pitch=pitch, memory_moves=resets, memory_travel=moved)
-        if (model == "freeplay-overrun" and pitch == 0.0 and vary_off
-                and "freeplay" in var_names
-                and moved <= max(5.0 * sigma / max(p["k"].value, 1e-300), 1e-4)):
-            unident["freeplay"] = (
-                "unidentifiable: the sprag never re-engaged after an overrun in this record "
-                "(the engagement did not move), so with a speed-integrated twist the free "
-                "play and the twist offset enter only as twist_offset − freeplay; record the "
-                "angles or fix twist_offset")
-    if "freeplay" in unident:
-        extra["engagement_twist"] = float(p["freeplay"].value) - float(p["twist_offset"].value)
+        unident.update(cand.check_memory(p, var_names, pitch, moved,
+                                         max(5.0 * sigma / max(p["k"].value, 1e-300), 1e-4)))
+    if gap_name is not None and not cand.two_sided and gap_name in unident:
+        # the engagement twist is what the record determines (twist_offset − free play)
+        extra["engagement_twist"] = float(p[gap_name].value) - float(p["twist_offset"].value)
     for pname, why in unident.items():
         success = False
         messages.insert(0, why)
@@ -886,7 +851,7 @@ def _fit_one(rec: TwistRecord, sigma: float, model: str, params: lmfit.Parameter
         model=model, estimator="characteristic", params=p, residual=resid,
         measured={"torque": full.tq.copy()}, predicted={"torque": pred},
         n_data=int(resid.size), n_free=len(var_names) + (
-            int(slip.segment.max()) + 1 if model == "slip" and slip is not None else 0),
+            int(slip.segment.max()) + 1 if cand.slip and slip is not None else 0),
         success=success, message="; ".join(messages) if messages else str(res.message),
         nfev=int(nfev), covar=covar, var_names=var_names, extra=extra)
 
@@ -898,7 +863,7 @@ DRIFT_ROUNDS = 4
 def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """∂T̂/∂y and ∂T̂/∂ẏ at every sample (forward differences of the prediction; the
     stuck law's k and c for the slip model, whose segment offsets absorb a uniform shift)."""
-    if prob.model == "slip":
+    if prob.cand.slip:
         assert prob.slip is not None
         stuck = prob.stuck.astype(float)
         return v["k"] * stuck, v["c"] * stuck
@@ -982,7 +947,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         best = c
         if small:
             break
-    if cache is not None and full.model == "linear":
+    if cache is not None and full.cand.plain:
         cache[("linear_spline", tau)] = coef.copy()
     # the covariance at the solution, with the spline's columns projected out
     gains = _gains(full, p.valuesdict())

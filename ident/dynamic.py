@@ -50,7 +50,7 @@ from scipy.signal import butter, sosfiltfilt
 from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
 from ident.lm import BlockJacobian, NormalEquations, covariance_blocks, levenberg_marquardt
-from ident.models import MODELS
+from ident.models import Candidate, candidate
 from ident.output_error import (
     COL_ENGAGED,
     COL_MODE,
@@ -155,8 +155,9 @@ def _regress(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.asarray(sol)
 
 
-def data_start(ch: Channels, model: str, segments: list[Any]) -> dict[str, float]:
+def data_start(ch: Channels, model: str | Candidate, segments: list[Any]) -> dict[str, float]:
     """Rough start values from equation-error regressions on the data (see module doc)."""
+    cand = candidate(model)
     rate = ch.rate
     tq = ch.torque
     out: dict[str, float] = {}
@@ -176,8 +177,8 @@ def data_start(ch: Channels, model: str, segments: list[Any]) -> dict[str, float
     yd = smooth(np.nan_to_num(ch.speed_in - ch.speed_out), rate, 0.101)
     ydd = derivative(yd, rate, 0.101)
     tdot = derivative(np.nan_to_num(tq), rate, 0.101)
-    sel = np.abs(tq_s) > (0.2 * absq if model != "linear" else -1.0)
-    if model == "slip":
+    sel = np.abs(tq_s) > (0.2 * absq if not cand.plain else -1.0)
+    if cand.slip:
         sel &= np.abs(tq_s) < 0.8 * absq
     if np.count_nonzero(sel) < 50:
         sel = np.ones_like(sel)
@@ -185,12 +186,12 @@ def data_start(ch: Channels, model: str, segments: list[Any]) -> dict[str, float
     k0 = float(sol[0]) if sol[0] > 0 else 1000.0
     c0 = float(sol[1]) if sol[1] > 0 else 0.01 * k0
     out["k"], out["c"] = k0, c0
-    if model == "hardening":
+    if cand.hardening:
         z = np.abs(tq_s) / k0 * yd
         sol = _regress(np.column_stack([yd[sel], z[sel], ydd[sel]]), tdot[sel])
         out["k"] = float(sol[0]) if sol[0] > 0 else k0
         out["k1"] = max(float(sol[1]), 0.01 * k0)
-    if model == "slip":
+    if cand.slip:
         out["slip_torque"] = absq
     # twist range (speed integral, detrended per segment) bounds the gaps
     y = np.cumsum(np.nan_to_num(ch.speed_in - ch.speed_out)) / rate
@@ -203,32 +204,24 @@ def data_start(ch: Channels, model: str, segments: list[Any]) -> dict[str, float
     yy = np.concatenate(parts)
     span = float(np.quantile(yy, 0.995) - np.quantile(yy, 0.005))
     out["_twist_span"] = max(span, 1e-6)
-    if model in ("backlash", "freeplay-overrun"):
-        out["backlash" if model == "backlash" else "freeplay"] = 0.25 * span
+    if cand.gap is not None:
+        out[cand.gap] = 0.25 * span
     out["_absq"] = absq
     return out
 
 
-def _initial_twist(g: np.ndarray, model: str, t0: np.ndarray, yd0: np.ndarray) -> np.ndarray:
+def _initial_twist(g: np.ndarray, model: str | Candidate, t0: np.ndarray,
+                   yd0: np.ndarray) -> np.ndarray:
     """Initial twist of each segment inverting the static law at the measured torque."""
+    cand = candidate(model)
     k, c = g[IDX["k"]], g[IDX["c"]]
     u_t = t0 - c * yd0
-    if model == "hardening" and g[IDX["k1"]] > 0:
+    if cand.hardening and g[IDX["k1"]] > 0:
         k1 = g[IDX["k1"]]
         u = np.sign(u_t) * (-k + np.sqrt(k * k + 2.0 * k1 * np.abs(u_t))) / k1
     else:
         u = u_t / k
-    if model == "backlash":
-        gap = g[IDX["backlash"]]
-        return np.where(np.abs(t0) > 0, u + gap * np.sign(t0), 0.0)
-    if model == "freeplay-overrun":
-        return np.where(t0 > 0, u + g[IDX["freeplay"]], 0.0)
-    if model == "overrun":
-        return np.where(t0 > 0, u, 0.0)
-    if model == "slip":
-        ts = g[IDX["slip_torque"]]
-        return np.clip(u, -ts / k, ts / k)
-    return u
+    return cand.initial_twist(u, t0, {n: float(g[i]) for n, i in IDX.items()})
 
 
 # -- the least-squares core -------------------------------------------------------------------
@@ -419,9 +412,10 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
         driveline that is not a two-inertia chain.
     """
     t_start = _time.perf_counter()
-    if model not in MODELS:
-        raise IdentificationError(f"unknown model {model!r}; expected one of "
-                                  f"{', '.join(MODELS)}")
+    try:
+        cand = candidate(model)
+    except KeyError as e:
+        raise IdentificationError(e.args[0]) from None
     ch = _channels(table)
     pitch = 0.0
     form: Form = "physical"
@@ -460,8 +454,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
     if prob.torque_driven_out:
         phys.append("I2")
     phys += ["k", "c"]
-    phys += {"backlash": ["backlash"], "freeplay-overrun": ["freeplay"],
-             "slip": ["slip_torque"], "hardening": ["k1"]}.get(model, [])
+    phys += list(cand.element_parameters[:1])
     vals = {n: ds[n] for n in phys if n in ds}
     if driveline is not None:
         sh = driveline.shafts[0]
@@ -475,7 +468,7 @@ def fit_dynamic(table: pd.DataFrame, model: str, *, driveline: Driveline | None 
         vals.update({n: float(v) for n, v in start.items() if n in phys})
     span = ds["_twist_span"]
     bounds = {"I1": (1e-6, np.inf), "I2": (1e-6, np.inf), "k": (1e-6, np.inf),
-              "c": (0.02 * vals["c"] if model == "slip" else 0.0, np.inf),
+              "c": (0.02 * vals["c"] if cand.slip else 0.0, np.inf),
               "backlash": (0.0, max(span, 2.0 * vals.get("backlash", 0.0))),
               "freeplay": (0.0, max(span, 2.0 * vals.get("freeplay", 0.0))),
               "slip_torque": (1e-6, np.inf), "k1": (0.0, np.inf)}
@@ -637,11 +630,12 @@ def _finish(prob: OutputErrorProblem, pars: lmfit.Parameters, phys: list[str], s
     eng = prob.out[:, COL_ENGAGED]
     mode = prob.out[:, COL_MODE]
     ev: dict[str, float] = {}
-    if model in ("backlash", "overrun", "freeplay-overrun"):
+    cand = candidate(model)
+    if cand.opens:
         dis = eng < 0.5
         ev["share_disengaged"] = float(np.mean(dis))
         ev["disengagements"] = float(np.count_nonzero(np.diff(dis.astype(int)) == 1))
-    if model == "slip":
+    if cand.slip:
         sl = mode != 0.0
         ev["share_slipping"] = float(np.mean(sl))
         ev["slip_events"] = float(np.count_nonzero(np.diff(sl.astype(int)) == 1))
@@ -656,11 +650,11 @@ def _sanity(pars: lmfit.Parameters, sol: _Solver, model: str,
     """Reasons to distrust a converged fit (the data do not support the model)."""
     msgs = []
     ev = extra["events"]
-    if model in ("backlash", "freeplay-overrun", "overrun") and ev.get("share_disengaged",
-                                                                       1.0) == 0.0:
+    cand = candidate(model)
+    if cand.opens and ev.get("share_disengaged", 1.0) == 0.0:
         msgs.append("the shaft never disengages in the fitted model: the data do not support "
                     f"the {model!r} model (its gap/clutch is not identifiable)")
-    if model == "slip" and ev.get("share_slipping", 1.0) == 0.0:
+    if cand.slip and ev.get("share_slipping", 1.0) == 0.0:
         msgs.append("the clutch never slips in the fitted model: slip_torque is only bounded "
                     "below by the peak torque, not identifiable")
     for n in sol.vary:

@@ -25,7 +25,7 @@ from ident.drift import DEFAULT_TAU
 from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
 from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
-from ident.models import MODELS
+from ident.models import MODELS, Candidate, candidate
 from ident.result import (
     Z95,
     EventStats,
@@ -37,18 +37,16 @@ from ident.result import (
 from ident.signal_table import CHANNELS, trim_edges, validate_signal_table
 from ident.twist import true_runs
 from sim.driveline import Driveline, two_inertia
-from sim.elements import Backlash, Element, FreePlay, Hardening, Overrun, SlipClutch
 
 Estimator = Literal["auto", "characteristic", "dynamic"]
 NanPolicy = Literal["split", "raise", "omit"]
 
 
-#: simplest first: on (near) ties of BIC the simpler model is preferred
-SIMPLICITY = ("linear", "overrun", "hardening", "backlash", "freeplay-overrun", "slip")
-#: rough relative cost of fitting a candidate (10-min record: the overrun clutch is fitted at
-#: two pitches, 0.7 s; slip and free play + overrun 0.5 s; hardening, backlash 0.3 s): the
-#: parallel candidates start costliest first
-COST_ORDER = {"overrun": 5, "slip": 4, "freeplay-overrun": 3, "hardening": 2, "backlash": 1}
+#: simplest first: on (near) ties of BIC the simpler model is preferred (each candidate's
+#: ``simplicity``); the parallel candidates start costliest first (its ``cost``: on a 10-min
+#: record the overrun clutch is fitted at two pitches, 0.7 s; slip and free play + overrun
+#: 0.5 s; hardening, backlash 0.3 s)
+SIMPLICITY = tuple(sorted(MODELS, key=lambda m: MODELS[m].simplicity))
 #: a fit that explains less of the torque than this (NRMSE fit %) is not reported as a success
 ADEQUATE_FIT_PERCENT = 70.0
 #: largest reduced χ² (noise-scaled residuals) of the inertia fit that is accepted
@@ -72,24 +70,12 @@ def select_model(outs: Mapping[str, EstimatorOutput]) -> str:
     return best
 
 
-def fitted_driveline(params: Mapping[str, float], model: str, i1: float, i2: float,
-                     speed: float | None = None) -> Driveline:
+def fitted_driveline(params: Mapping[str, float], model: str | Candidate, i1: float,
+                     i2: float, speed: float | None = None) -> Driveline:
     """The two-inertia driveline of fitted parameters (referred values, SI)."""
-    els: list[Element] = []
-    if model == "backlash":
-        els.append(Backlash(float(params["backlash"])))
-    elif model == "overrun":
-        els.append(Overrun())
-    elif model == "freeplay-overrun":
-        els += [FreePlay(float(params["freeplay"])), Overrun()]
-    elif model == "slip":
-        ts = float(params["slip_torque"])
-        tb = params.get("breakaway_torque")
-        els.append(SlipClutch(ts, None if tb is None else max(float(tb), ts)))
-    elif model == "hardening":
-        els.append(Hardening(float(params["k1"])))
+    cand = candidate(model)
     d = two_inertia(i1, i2, float(params["k"]), float(params.get("c", 0.0)),
-                    elements=tuple(els), name=f"fitted-{model}")
+                    elements=cand.to_elements(params), name=f"fitted-{cand.name}")
     return d if speed is None else replace(d, speed=speed)
 
 
@@ -325,7 +311,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         results = {models[0]: one(models[0])}
         if len(models) > 1 and threads > 1:
             # the costliest first, so that the last to finish are short
-            rest = sorted(models[1:], key=lambda m: -COST_ORDER.get(m, 0))
+            rest = sorted(models[1:], key=lambda m: -MODELS[m].cost)
             results.update(zip(rest, parallel_map(one, rest, threads), strict=True))
         else:
             results.update({m: one(m) for m in models[1:]})
@@ -341,36 +327,20 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         cands.append({"model": m, "success": o.success, "bic": o.bic, "aic": o.aic,
                       "message": o.message, "n_free": o.n_free,
                       "refits": int(o.extra.get("refits", 0))})
-    # a candidate that contains the linear shaft (hardening at k1 = 0) but fits worse than
-    # it is stuck in a local minimum: refit it from the linear solution
-    lin = outs.get("linear")
-    if lin is not None and "hardening" in outs and first == "characteristic" and (
-            float(outs["hardening"].residual @ outs["hardening"].residual)
-            > float(lin.residual @ lin.residual)):
-        start = lmfit.Parameters()
-        for name in ("k", "c", "twist_offset", "twist_drift"):
-            if name in lin.params and lin.params[name].vary:
-                start.add(name, value=float(lin.params[name].value),
-                          min=lin.params[name].min, max=lin.params[name].max)
-        start.add("k1", value=1e-3 * float(lin.params["k"].value), min=0.0)
-        if params is not None:
-            for name, q in params.items():
-                start[name] = q
-        try:
-            with threadpool_limits(1):
-                o2 = _run(first, table, "hardening", driveline, start, method, None,
-                          drift_tau, cache, skew_se)
-            if float(o2.residual @ o2.residual) < float(
-                    outs["hardening"].residual @ outs["hardening"].residual):
-                o2.extra["refits"] = int(outs["hardening"].extra.get("refits", 0)) + 1
-                outs["hardening"] = o2
-                for c in cands:
-                    if c["model"] == "hardening":
-                        c.update(success=o2.success, bic=o2.bic, aic=o2.aic,
-                                 message=o2.message, refits=o2.extra["refits"])
-        except IdentificationError:
-            pass
-    _fold_zero_freeplay(outs, cands)
+    # a candidate that contains a simpler one (hardening at k1 = 0) but fits worse than it
+    # is stuck in a local minimum: refit it from the simpler one's solution
+    for m in list(outs):
+        cand = MODELS[m]
+        if cand.reduces_to is None or not cand.refit_when_worse or first != "characteristic":
+            continue
+        o2 = _refit_nested(outs, m, cand, table, driveline, params, method, drift_tau,
+                           cache, skew_se)
+        if o2 is not None:
+            for c in cands:
+                if c["model"] == m:
+                    c.update(success=o2.success, bic=o2.bic, aic=o2.aic,
+                             message=o2.message, refits=o2.extra["refits"])
+    _fold_zero_element(outs, cands)
     t_sel = time.perf_counter()
     ok = {m: o for m, o in outs.items() if o.success}
     if not ok:
@@ -404,7 +374,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         res.data_estimate.setdefault("inertia_regression",
                                      {"I1": inert[0].to_dict(), "I2": inert[1].to_dict()})
     res.reliable, res.warnings = reliability(res, out)
-    if best == "slip" and len(out.extra.get("slip_directions", [])) == 1:
+    if MODELS[best].slip and len(out.extra.get("slip_directions", [])) == 1:
         notes.append(
             "the clutch slipped in one direction only: the slip (and breakaway) torque is "
             "measured against the torque transducer's zero, and this record cannot separate "
@@ -482,40 +452,81 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
                  "faster or cleaner speeds, or the angles")
 
 
-def _fold_zero_freeplay(outs: dict[str, EstimatorOutput], cands: list[dict[str, Any]]
-                        ) -> None:
-    """A free play + overrun fit whose free play is indistinguishable from zero *is* an
-    overrun-clutch fit (a sprag, or the memory clutch of its pitch); when it fits better
-    than the overrun candidate's own (a different start or grid stage found the better
-    minimum), it becomes the overrun candidate, so that selection compares like with like
-    and the simpler model wins the tie."""
-    fo, ov = outs.get("freeplay-overrun"), outs.get("overrun")
-    if fo is None or ov is None or "freeplay" not in fo.params:
-        return
-    q = fo.params["freeplay"]
-    if not (np.isfinite(q.value) and q.vary):
-        return
-    se = q.stderr if q.stderr is not None and np.isfinite(q.stderr) else 0.0
-    if q.value > max(Z95 * se, 1e-9):
-        return
-    if float(fo.residual @ fo.residual) >= float(ov.residual @ ov.residual):
-        return
-    p = fo.params.copy()
-    del p["freeplay"]
-    names = [n for n in fo.var_names if n != "freeplay"]
-    cov = None
-    if fo.covar is not None and "freeplay" in fo.var_names:
-        j = fo.var_names.index("freeplay")
-        keep = [i for i in range(len(fo.var_names)) if i != j]
-        cov = fo.covar[np.ix_(keep, keep)]
-    folded = replace(fo, model="overrun", params=p, var_names=names, covar=cov,
-                     n_free=fo.n_free - 1, success=True,
-                     message="the free play + overrun fit with zero free play",
-                     extra={**fo.extra, "folded_from": "freeplay-overrun"})
-    outs["overrun"] = folded
-    for c in cands:
-        if c["model"] == "overrun":
-            c.update(success=True, bic=folded.bic, aic=folded.aic, message=folded.message)
+def _refit_nested(outs: dict[str, EstimatorOutput], m: str, cand: Candidate,
+                  table: pd.DataFrame, driveline: Driveline | None,
+                  params: lmfit.Parameters | None, method: str, drift_tau: float | None,
+                  cache: dict[Any, Any], skew_se: tuple[float, float] | None
+                  ) -> EstimatorOutput | None:
+    """Refit candidate ``m`` from the solution of the simpler one it contains
+    (``cand.reduces_to``) when it fits worse than that one; the refit replaces ``outs[m]``
+    if it fits better (returned), else ``None``."""
+    lin = outs.get(cand.reduces_to or "")
+    if lin is None or float(outs[m].residual @ outs[m].residual) <= float(
+            lin.residual @ lin.residual):
+        return None
+    start = lmfit.Parameters()
+    for name in ("k", "c", "twist_offset", "twist_drift"):
+        if name in lin.params and lin.params[name].vary:
+            start.add(name, value=float(lin.params[name].value),
+                      min=lin.params[name].min, max=lin.params[name].max)
+    start.add(cand.element_parameters[0], value=cand.nested_start * float(lin.params["k"].value),
+              min=0.0)
+    if params is not None:
+        for name, q in params.items():
+            start[name] = q
+    try:
+        with threadpool_limits(1):
+            o2 = _run("characteristic", table, m, driveline, start, method, None, drift_tau,
+                      cache, skew_se)
+    except IdentificationError:
+        return None
+    if float(o2.residual @ o2.residual) >= float(outs[m].residual @ outs[m].residual):
+        return None
+    o2.extra["refits"] = int(outs[m].extra.get("refits", 0)) + 1
+    outs[m] = o2
+    return o2
+
+
+def _fold_zero_element(outs: dict[str, EstimatorOutput], cands: list[dict[str, Any]]
+                       ) -> None:
+    """A fit whose element parameter is indistinguishable from zero *is* the fit of the
+    simpler candidate it reduces to (``fold_when_zero``: a free play + overrun fit with no
+    free play is an overrun-clutch fit, a sprag or the memory clutch of its pitch); when it
+    fits better than that candidate's own (a different start or grid stage found the better
+    minimum), it becomes that candidate, so that selection compares like with like and the
+    simpler model wins the tie."""
+    for m in list(outs):
+        cand = MODELS[m]
+        if not cand.fold_when_zero or cand.reduces_to is None:
+            continue
+        fo, ov = outs[m], outs.get(cand.reduces_to)
+        name = cand.element_parameters[0]
+        if ov is None or name not in fo.params:
+            continue
+        q = fo.params[name]
+        if not (np.isfinite(q.value) and q.vary):
+            continue
+        se = q.stderr if q.stderr is not None and np.isfinite(q.stderr) else 0.0
+        if q.value > max(Z95 * se, 1e-9):
+            continue
+        if float(fo.residual @ fo.residual) >= float(ov.residual @ ov.residual):
+            continue
+        p = fo.params.copy()
+        del p[name]
+        names = [n for n in fo.var_names if n != name]
+        cov = None
+        if fo.covar is not None and name in fo.var_names:
+            j = fo.var_names.index(name)
+            keep = [i for i in range(len(fo.var_names)) if i != j]
+            cov = fo.covar[np.ix_(keep, keep)]
+        folded = replace(fo, model=cand.reduces_to, params=p, var_names=names, covar=cov,
+                         n_free=fo.n_free - 1, success=True,
+                         message=f"the {m} fit with zero {name}",
+                         extra={**fo.extra, "folded_from": m})
+        outs[cand.reduces_to] = folded
+        for c in cands:
+            if c["model"] == cand.reduces_to:
+                c.update(success=True, bic=folded.bic, aic=folded.aic, message=folded.message)
 
 
 def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:
@@ -663,7 +674,7 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
         # the small-signal stiffness at the operating point: the static twist that carries
         # the record's mean torque (it matters for the hardening spring only)
         twist = None
-        if model == "hardening":
+        if candidate(model).hardening:
             mean_t = float(np.nanmean(table["torque"].to_numpy(dtype=float)))
             twist = np.array([d.shafts[0].static_twist(mean_t)])
         m = modal_analysis(d, operating_twist=twist)
@@ -673,7 +684,7 @@ def _result(table: pd.DataFrame, out: EstimatorOutput, model: str,
         fci, zci = modal_intervals(out, i1, i2, 0.0 if twist is None else float(twist[0]))
         res.natural_frequency_ci95 = [fci]
         res.damping_ratio_ci95 = [zci]
-        if operating_point and model != "linear" and res.success:
+        if operating_point and not candidate(model).plain and res.success:
             res.effective_resonance = _effective_resonance(table, d)
     except IdentificationError as exc:
         note = str(out.extra.get("inertia_fit", ""))

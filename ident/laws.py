@@ -40,15 +40,10 @@ import math
 import numpy as np
 from numba import njit
 
-#: model name → law code of the compiled kernel
-LAW_CODES: dict[str, int] = {
-    "linear": 0,
-    "backlash": 1,
-    "overrun": 2,
-    "freeplay-overrun": 3,
-    "slip": 4,
-    "hardening": 5,
-}
+from ident.models import MODELS
+
+#: model name → law code of the compiled kernel (each candidate's ``law_code``)
+LAW_CODES: dict[str, int] = {name: m.law_code for name, m in MODELS.items()}
 
 
 @njit(cache=True, inline="always")
@@ -185,8 +180,9 @@ def torque_law(model: str, y: np.ndarray, yd: np.ndarray, *, k: float, c: float,
         raise ValueError(f"y and yd differ in shape: {y.shape} and {yd.shape}")
     if out is None:
         out = np.empty_like(y)
-    code = LAW_CODES[model]
-    gap = backlash if code == 1 else freeplay
+    cand = MODELS[model]
+    code = cand.law_code
+    gap = backlash if cand.two_sided else freeplay
     _torque_kernel(code, float(k), float(c), float(gap), float(k1), float(slip_torque),
                    float(eps), y.ravel(), yd.ravel(), out.ravel())
     return out

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ident.lm import BlockJacobian
+from ident.models import candidate
 from ident.segments import Segment, smooth
 from sim import kernel as kn
 from sim.driveline import two_inertia
-from sim.elements import Backlash, Element, Form, FreePlay, Hardening, Overrun, SlipClutch
+from sim.elements import Element, Form
 from sim.excitation import Excitation, Series, SpeedSeries, encode
 from sim.model import compile_model
 from sim.simulate import State, run_kernel
@@ -59,19 +60,10 @@ CHANNEL_COL = {"torque": COL_T, "speed_in": COL_W1, "speed_out": COL_W2}
 
 def model_elements(model: str, pitch: float = 0.0) -> tuple[Element, ...]:
     """Shaft elements of a candidate model, with placeholder values (set per evaluation)."""
-    if model == "linear":
-        return ()
-    if model == "backlash":
-        return (Backlash(0.01),)
-    if model == "overrun":
-        return (Overrun(pitch),)
-    if model == "freeplay-overrun":
-        return (FreePlay(0.01), Overrun(pitch))
-    if model == "slip":
-        return (SlipClutch(1e6),)
-    if model == "hardening":
-        return (Hardening(1.0),)
-    raise ValueError(f"unknown model {model!r}")
+    try:
+        return candidate(model).placeholder_elements(pitch)
+    except KeyError as e:
+        raise ValueError(e.args[0]) from None
 
 
 @dataclass
@@ -114,7 +106,8 @@ class OutputErrorProblem:
                  sigma: dict[str, float], *, pitch: float = 0.0,
                  form: Form = "physical") -> None:
         self.ch = ch
-        self.model = model
+        self.cand = candidate(model)
+        self.model = self.cand.name
         self.segments = list(segments)
         self.torque_driven_in = ch.drive_torque is not None
         self.torque_driven_out = ch.load_torque is not None
@@ -189,9 +182,9 @@ class OutputErrorProblem:
             inv += 1.0 / g[IDX["I1"]]
         if self.torque_driven_out:
             inv += 1.0 / g[IDX["I2"]]
-        k = g[IDX["k"]] + g[IDX["k1"]] * y_scale if self.model == "hardening" else g[IDX["k"]]
+        k = g[IDX["k"]] + g[IDX["k1"]] * y_scale if self.cand.hardening else g[IDX["k"]]
         lam = max(math.sqrt(max(k, 0.0) * inv), g[IDX["c"]] * inv)
-        if self.model == "slip" and g[IDX["c"]] > 0:
+        if self.cand.slip and g[IDX["c"]] > 0:
             lam = max(lam, g[IDX["k"]] / g[IDX["c"]])
         return lam
 

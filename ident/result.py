@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from ident.estimator import EstimatorOutput
-from ident.models import unit_of
+from ident.models import candidate, unit_of
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 Z95 = 1.959963984540054
 
@@ -184,13 +187,120 @@ class FitResult:
             return float(v) if v is not None and math.isfinite(v) else default
 
         ts = get("slip_torque", math.inf)
-        law = "linear" if self.model == "slip" else self.model
-        out = torque_law(law, y, yd, k=get("k", math.nan), c=get("c", 0.0),
-                         backlash=get("backlash", 0.0), freeplay=get("freeplay", 0.0),
-                         k1=get("k1", 0.0))
-        if self.model == "slip":
+        slip = candidate(self.model).slip
+        out = torque_law("linear" if slip else self.model, y, yd, k=get("k", math.nan),
+                         c=get("c", 0.0), backlash=get("backlash", 0.0),
+                         freeplay=get("freeplay", 0.0), k1=get("k1", 0.0))
+        if slip:
             out = np.clip(out, -ts, ts)
         return out + get("torque_offset", 0.0)
+
+    def eval(self, table: pd.DataFrame, offsets: Literal["estimate", "fit"] = "estimate"
+             ) -> dict[str, np.ndarray]:
+        """The fitted model's torque on a signal table (as lmfit's ``ModelResult.eval``).
+
+        The twist is reconstructed from ``table`` as the estimators do
+        (:func:`ident.twist.reconstruct_twist`; NaN rows left out, every run of them
+        starting a segment) and shifted by the fitted ``twist_drift`` (rad/s). The constant
+        of each segment's integrated twist is, with ``offsets``:
+
+        * ``"estimate"`` (default; for a table of another recording, whose twist level no
+          speed integration knows): the least-squares offset of the segment under the
+          fitted law (closed form for a linear law, a bounded search otherwise);
+        * ``"fit"``: the fitted ``twist_offset``, ``twist_offset_<i>`` (the fitted table).
+
+        What the static law cannot carry over to another table is left out: the drift
+        spline and the skew correction of a characteristic fit, and the overrun clutch's
+        engagement moves (the clutch is evaluated with its engagement fixed, the paper's
+        memory). The slip model takes its stick/slip states from the record, as the fit
+        does, with each stuck segment's offset solved for the fitted k and c. On the
+        fitted samples :attr:`best_fit` has all of it.
+
+        Parameters
+        ----------
+        table : DataFrame
+            Signal table (``time`` s, ``torque`` N·m, ``speed_in``/``speed_out`` rad/s or
+            ``angle_in``/``angle_out`` rad).
+        offsets : {"estimate", "fit"}
+            Where each segment's twist offset comes from.
+
+        Returns
+        -------
+        dict of str → ndarray
+            ``time`` s, measured ``torque`` and ``model`` torque N·m, ``twist`` rad,
+            ``twist_rate`` rad/s (the keys of :attr:`best_fit`), and the ``segment`` of
+            every sample (int).
+        """
+        from ident.twist import reconstruct_twist
+
+        if offsets not in ("estimate", "fit"):
+            raise ValueError(f"offsets must be 'estimate' or 'fit', found {offsets!r}")
+        if "k" not in self.parameters or not math.isfinite(self.value("k")):
+            raise ValueError("this fit has no finite stiffness k to evaluate")
+        rec = reconstruct_twist(table, nan_policy="omit", name="eval")
+        drift = self._finite("twist_drift", 0.0)
+        yd = rec.twist_rate + drift
+        base = rec.twist + drift * rec.time
+        cand = candidate(self.model)
+        if offsets == "fit" or cand.slip:
+            offs = np.array([self._finite("twist_offset" if i == 0 else f"twist_offset_{i}",
+                                          0.0) for i in range(rec.n_segments)])
+        else:
+            offs = np.array([self._best_offset(base[rec.segment == i], yd[rec.segment == i],
+                                               rec.torque[rec.segment == i])
+                             for i in range(rec.n_segments)])
+        if cand.slip:
+            return self._eval_slip(rec, base, yd)
+        y = base + offs[rec.segment] if rec.n_segments else base
+        return {"time": rec.time, "torque": rec.torque, "model": self.law(y, yd), "twist": y,
+                "twist_rate": yd, "segment": rec.segment}
+
+    def _eval_slip(self, rec: Any, base: np.ndarray, yd: np.ndarray) -> dict[str, np.ndarray]:
+        """The slip model on a record: its stick/slip states detected from the record
+        (:func:`ident.slip_segments.detect_slip`, as the fit does) and every stuck segment's
+        twist offset solved for the fitted k and c."""
+        from ident.char_start import noise_scale
+        from ident.laws import slip_stick_law
+        from ident.slip_segments import detect_slip, segment_offsets
+
+        k, c = self.value("k"), self._finite("c", 0.0)
+        sigma = max(float(noise_scale(rec.torque)), 1e-12)
+        sl = detect_slip(rec, sigma)[0]
+        stuck = ~sl.slipping
+        n_seg = int(sl.segment.max()) + 1 if sl.segment.size else 0
+        tq = rec.torque - self._finite("torque_offset", 0.0)
+        off = segment_offsets(tq, base, yd, sl.segment, stuck, k, c, n_seg)
+        y = base + off[sl.segment]
+        model = slip_stick_law(y, yd, sl.sign, k=k, c=c,
+                               slip_torque=self._finite("slip_torque", math.inf))
+        return {"time": rec.time, "torque": rec.torque,
+                "model": model + self._finite("torque_offset", 0.0), "twist": y,
+                "twist_rate": yd, "segment": rec.segment}
+
+    def _finite(self, name: str, default: float) -> float:
+        pe = self.parameters.get(name)
+        return float(pe.value) if pe is not None and math.isfinite(pe.value) else default
+
+    def _best_offset(self, y: np.ndarray, yd: np.ndarray, torque: np.ndarray) -> float:
+        """The twist offset (rad) that best fits ``torque`` with the fitted law (least
+        squares: the linear solution, then a bounded scalar search for a switching law)."""
+        if y.size == 0:
+            return 0.0
+        k, c = self.value("k"), self._finite("c", 0.0)
+        off0 = float(np.mean((torque - self._finite("torque_offset", 0.0) - c * yd) / k - y))
+        cand = candidate(self.model)
+        if cand.plain or (cand.hardening and self._finite("k1", 0.0) == 0.0):
+            return off0
+        from scipy.optimize import minimize_scalar
+
+        span = max(float(np.ptp(y)), abs(float(np.ptp(torque)) / k), 1e-6)
+
+        def cost(o: float) -> float:
+            return float(np.mean((torque - self.law(y + o, yd)) ** 2))
+
+        r = minimize_scalar(cost, bounds=(off0 - 2 * span, off0 + 2 * span), method="bounded")
+        best = float(r.x)
+        return best if cost(best) <= cost(off0) else off0
 
     def plot(self, ax: Any = None, max_points: int = 20_000) -> Any:
         """The torque–twist characteristic: the measured torque against the twist the law

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
+from ident.models import candidate
+
 #: default segment length, s, of the smooth models. Many periods of a p.t.o. driveline mode
 #: (2-7 Hz) and many decay times (1/(ν·ω_n) ≈ 0.5 s at ν = 0.1) fit in one segment, so the
 #: fitted initial twist is well determined and initial-state transients are a small share of
@@ -35,13 +37,12 @@ DEFAULT_SEGMENT_S = 5.0
 #: the true parameters drifts from the data by ~30 N·m rms over 5 s segments but stays at the
 #: noise level (~1 N·m) over 1 s segments (several periods of a 3 Hz mode still fit in one).
 THRESHOLD_SEGMENT_S = 1.0
-#: models whose default segment is :data:`THRESHOLD_SEGMENT_S`
-THRESHOLD_MODELS = ("backlash", "overrun", "freeplay-overrun", "slip")
 
 
 def default_segment_s(model: str) -> float:
-    """Default shooting segment length of a candidate model, s."""
-    return THRESHOLD_SEGMENT_S if model in THRESHOLD_MODELS else DEFAULT_SEGMENT_S
+    """Default shooting segment length of a candidate model, s: :data:`THRESHOLD_SEGMENT_S`
+    for a law that switches (a contact, a clutch), else :data:`DEFAULT_SEGMENT_S`."""
+    return THRESHOLD_SEGMENT_S if candidate(model).has_threshold else DEFAULT_SEGMENT_S
 
 
 @dataclass(frozen=True)

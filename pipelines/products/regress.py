@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ident.models import MODELLED_KINDS, candidate_for
 from pipelines.products.batch.files import write_text
 from sim.errors import PtoidError
 
@@ -100,8 +101,6 @@ DEFAULT_TOLERANCES: dict[str, Tolerance] = {
 ALIASES = {"natural_frequency": "fn", "natural_frequency_hz": "fn", "free_play": "freeplay",
            "slip": "slip_torque", "breakaway": "breakaway_torque", "stiffness": "k",
            "damping": "c"}
-#: elements of a truth that the fit has a model of
-MODELLED = ("freeplay", "backlash", "slip", "overrun", "hardening")
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Tolerance]:
@@ -182,32 +181,13 @@ def truth_reference(path: Path) -> Reference:
                 return float(e[k])
         return None
 
-    model = "linear"
-    if "freeplay" in el:
-        model = "freeplay-overrun"
-        v = ref(el["freeplay"], "gap_referred", "gap")
+    cand = candidate_for(el)
+    model = cand.name
+    for name, (kind, keys) in cand.truth_keys.items():
+        v = ref(el[kind], *keys)
         if v is not None:
-            values["freeplay"] = v
-    elif "backlash" in el:
-        model = "backlash"
-        v = ref(el["backlash"], "gap_referred", "gap")
-        if v is not None:
-            values["backlash"] = v
-    elif "slip" in el:
-        model = "slip"
-        for key, name in ((("torque_referred", "torque"), "slip_torque"),
-                          (("breakaway_referred", "breakaway"), "breakaway_torque")):
-            v = ref(el["slip"], *key)
-            if v is not None:
-                values[name] = v
-    elif "overrun" in el:
-        model = "overrun"
-    elif "hardening" in el:
-        model = "hardening"
-        v = ref(el["hardening"], "k1_referred", "k1")
-        if v is not None:
-            values["k1"] = v
-    other = sorted(set(el) - set(MODELLED))
+            values[name] = v
+    other = sorted(set(el) - MODELLED_KINDS)
     notes: list[str] = []
     expect = "reliable"
     if other:

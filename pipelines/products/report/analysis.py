@@ -27,6 +27,7 @@ import pandas as pd
 
 from ident.errors import IdentificationError
 from ident.fit import fitted_driveline
+from ident.models import candidate
 from ident.result import FitResult
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline
@@ -94,30 +95,6 @@ def spans(time: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return [(float(t[a]), float(t[b - 1])) for a, b in _runs(mask)]
 
 
-def _best_offset(law: str, y: np.ndarray, yd: np.ndarray, torque: np.ndarray,
-                 kw: dict[str, Any]) -> float:
-    """The twist offset (rad) that best fits the torque with the fitted law (least squares;
-    the linear start value, then a bounded scalar search)."""
-    from scipy.optimize import minimize_scalar
-
-    from ident.laws import torque_law
-
-    if y.size == 0:
-        return 0.0
-    k = kw["k"]
-    off0 = float(np.mean((torque - kw["c"] * yd) / k - y)) if k else 0.0
-    if law in ("linear", "hardening") and kw.get("k1", 0.0) == 0.0:
-        return off0
-    span = max(float(np.ptp(y)), abs(float(np.ptp(torque)) / k) if k else 0.0, 1e-6)
-
-    def cost(o: float) -> float:
-        return float(np.mean((torque - torque_law(law, y + o, yd, **kw)) ** 2))
-
-    r = minimize_scalar(cost, bounds=(off0 - 2 * span, off0 + 2 * span), method="bounded")
-    best = float(r.x)
-    return best if cost(best) <= cost(off0) else off0
-
-
 def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     """Twist, model torque and state masks of the fitted model on the record.
 
@@ -131,71 +108,41 @@ def model_trace(table: pd.DataFrame, fit: FitResult | None) -> ModelTrace:
     itself) gets the least-squares offset of each segment under the fitted law. Without a
     fit (or for a failed one) the masks are all False and the model columns NaN.
     """
-    from ident.laws import torque_law
     from ident.twist import reconstruct_twist
 
     if fit is not None and fit.best_fit and "k" in fit.parameters:
         return _trace_of_fit(table, fit)
-    rec = reconstruct_twist(table, nan_policy="omit", name="report")
-    n = rec.time.size
-    nan = np.full(n, np.nan)
-    none = np.zeros(n, dtype=bool)
-    if fit is None or "k" not in fit.parameters:
+    if fit is None or "k" not in fit.parameters or not math.isfinite(fit.value("k")):
+        rec = reconstruct_twist(table, nan_policy="omit", name="report")
+        n = rec.time.size
+        nan = np.full(n, np.nan)
+        none = np.zeros(n, dtype=bool)
         return ModelTrace(rec.time, rec.torque, rec.twist, nan, none, none, source=rec.source)
-    model = fit.model
-    k = _value(fit, "k", float("nan"))
-    c = _value(fit, "c", 0.0)
-    drift = _value(fit, "twist_drift", 0.0)
-    kw: dict[str, Any] = {"k": k, "c": c, "backlash": _value(fit, "backlash", 0.0),
-          "freeplay": _value(fit, "freeplay", 0.0), "k1": _value(fit, "k1", 0.0),
-          "slip_torque": _value(fit, "slip_torque", math.inf)}
-    yd = rec.twist_rate + drift
-    if not math.isfinite(k):
-        return ModelTrace(rec.time, rec.torque, rec.twist, nan, none, none, source=rec.source)
-    law = "linear" if model == "slip" else model  # the slip twist is per stuck segment
-    base = rec.twist + drift * rec.time
-    if "twist_offset" in fit.parameters and math.isfinite(fit.value("twist_offset")):
-        offs = np.array([_value(fit, "twist_offset" if i == 0 else f"twist_offset_{i}", 0.0)
-                         for i in range(rec.n_segments)])
-    else:  # e.g. the dynamic fit: its initial twists are not in the result; re-estimate
-        offs = np.array([_best_offset(law, base[rec.segment == i], yd[rec.segment == i],
-                                      rec.torque[rec.segment == i], kw)
-                         for i in range(rec.n_segments)])
-    y = base + offs[rec.segment]
-    pred = torque_law(law, y, yd, **kw)
-    if model == "slip":
-        pred = np.clip(pred, -kw["slip_torque"], kw["slip_torque"])
-    span = float(np.ptp(rec.torque)) if n else 1.0
-    dis = (np.abs(pred) <= 1e-9 * max(span, 1.0)) if model in (
-        "overrun", "freeplay-overrun", "backlash") else none
-    slip = none
-    if model == "slip" and math.isfinite(kw["slip_torque"]):
-        from ident.char_start import noise_scale
-
-        sigma = float(noise_scale(rec.torque))
-        slip = np.abs(rec.torque) >= kw["slip_torque"] - 4.0 * max(sigma, 1e-9)
-    lo, hi = (float(np.nanmin(y)), float(np.nanmax(y))) if n else (-1.0, 1.0)
-    pad = 0.05 * (hi - lo if hi > lo else 1.0)
-    cy = np.linspace(lo - pad, hi + pad, 400)
-    ct = torque_law(law, cy, np.zeros_like(cy), **kw)
-    if model == "slip":
-        ct = np.clip(ct, -kw["slip_torque"], kw["slip_torque"])
-    return ModelTrace(rec.time, rec.torque, y, pred, dis, slip, cy, ct, rec.source)
+    # e.g. the dynamic fit, whose initial twists are not in the result: the fit evaluates
+    # itself on the table, with the least-squares offset of every segment
+    has_offsets = "twist_offset" in fit.parameters and math.isfinite(fit.value("twist_offset"))
+    ev = fit.eval(table, offsets="fit" if has_offsets else "estimate")
+    return _trace(table, fit, ev)
 
 
 def _trace_of_fit(table: pd.DataFrame, fit: FitResult) -> ModelTrace:
     """:func:`model_trace` from the fit's own evaluation (no law re-implemented here)."""
-    bf = fit.best_fit
-    t, tq, y, pred = bf["time"], bf["torque"], bf["twist"], bf["model"]
+    return _trace(table, fit, fit.best_fit)
+
+
+def _trace(table: pd.DataFrame, fit: FitResult, ev: dict[str, np.ndarray]) -> ModelTrace:
+    """The trace of an evaluation of the fit (:attr:`FitResult.best_fit` or
+    :meth:`FitResult.eval`), with the state masks and the static curve."""
+    t, tq, y, pred = ev["time"], ev["torque"], ev["twist"], ev["model"]
     n = t.size
     none = np.zeros(n, dtype=bool)
     span = float(np.ptp(tq)) if n else 1.0
     off = _value(fit, "torque_offset", 0.0)
-    dis = (np.abs(pred - off) <= 1e-9 * max(span, 1.0)) if fit.model in (
-        "overrun", "freeplay-overrun", "backlash") else none
+    cand = candidate(fit.model)
+    dis = (np.abs(pred - off) <= 1e-9 * max(span, 1.0)) if cand.opens else none
     slip = none
     ts = _value(fit, "slip_torque", math.inf)
-    if fit.model == "slip" and math.isfinite(ts):
+    if cand.slip and math.isfinite(ts):
         from ident.char_start import noise_scale
 
         sigma = float(noise_scale(tq))

@@ -359,18 +359,19 @@ def make_report(recording: str | os.PathLike[str], signals: Any,
 def _events(fit: FitResult | None, trace: A.ModelTrace) -> dict[str, dict[str, Any]]:
     """Overrun and slip statistics: the fit's own, else the fitted model replayed on the
     record by the report (:func:`analysis.model_trace`), for models with those states."""
+    from ident.models import candidate
     from ident.result import EventStats
 
     out: dict[str, dict[str, Any]] = {}
     if fit is None:
         return out
-    for name, st, mask, models in (
-            ("disengaged", fit.disengaged, trace.disengaged,
-             ("overrun", "freeplay-overrun", "backlash")),
-            ("slipping", fit.slipping, trace.slipping, ("slip",))):
+    cand = candidate(fit.model)
+    for name, st, mask, has in (
+            ("disengaged", fit.disengaged, trace.disengaged, cand.opens),
+            ("slipping", fit.slipping, trace.slipping, cand.slip)):
         if st is not None:
             out[name] = {**st.to_dict(), "source": fit.estimator}
-        elif fit.model in models and mask.size:
+        elif has and mask.size:
             out[name] = {**EventStats.from_mask(mask).to_dict(), "source": "report"}
     return out
 
