@@ -33,18 +33,29 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def write_table(df: Any, out: Path) -> None:
-    """Write a signal table by suffix, atomically (temporary name, then rename)."""
+def write_table(res: Any, out: Path) -> None:
+    """Write a signal table by suffix, atomically (temporary name, then rename).
+
+    ``res`` is an :class:`~pipelines.recordings.ingest.IngestResult` (Parquet is then written
+    from its columns with pyarrow, without importing pandas: the same file) or a DataFrame.
+    """
     suffix = out.suffix.lower()
     if suffix not in (".parquet", ".csv"):
         raise ConfigError(f"output must end in .parquet or .csv, found {out.name!r}",
                           field="--out")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
-    if suffix == ".parquet":
-        df.to_parquet(tmp, index=False)
+    columns = getattr(res, "columns", None)
+    if suffix == ".parquet" and isinstance(columns, dict):
+        from pipelines.recordings.table_file import write_parquet
+
+        write_parquet(columns, res.attrs, tmp)
     else:
-        df.to_csv(tmp, index=False)
+        df = getattr(res, "table", res)
+        if suffix == ".parquet":
+            df.to_parquet(tmp, index=False)
+        else:
+            df.to_csv(tmp, index=False)
     tmp.replace(out)
 
 
@@ -64,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         smap = smap.with_dbc(args.dbc)
     res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate)
     out = Path(args.out)
-    write_table(res.table, out)
+    write_table(res, out)
     rep = Path(args.report) if args.report else out.with_name(out.stem + ".report.json")
     rep.write_text(json.dumps(res.report.to_dict(), indent=1, default=str))
     print(res.report.summary())

@@ -14,12 +14,10 @@ import datetime as dt
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-from ident.signal_table import validate_signal_table
 from pipelines.recordings.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
 from pipelines.recordings.io.frames import (
     FLAG_ERROR,
@@ -31,6 +29,9 @@ from pipelines.recordings.io.frames import (
 from pipelines.recordings.resample import anti_alias, check_times, clean_order, resample
 from pipelines.recordings.signals import SignalMap, load_signal_map
 from sim.errors import ConfigError
+
+if TYPE_CHECKING:  # pandas is imported when a table is asked for (0.3 s): not by `ptoid ingest`
+    import pandas as pd
 
 #: default longest interpolated gap, in median source intervals
 GAP_INTERVALS = 3.0
@@ -143,10 +144,33 @@ class IngestReport:
 
 @dataclass
 class IngestResult:
-    """The signal table and its report."""
+    """The signal table and its report.
 
-    table: pd.DataFrame
+    Attributes
+    ----------
+    columns : dict of str to numpy.ndarray
+        The table's columns in order: ``time``, then each channel and its ``valid_`` flag.
+    attrs : dict
+        ``source``, ``rate_hz``, ``start_time_utc``, ``start_time_ns``.
+    report : IngestReport
+        What happened.
+    """
+
+    columns: dict[str, np.ndarray]
+    attrs: dict[str, Any]
     report: IngestReport
+    _table: Any = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def table(self) -> pd.DataFrame:
+        """The signal table as a DataFrame (built on first use; ``attrs`` as above)."""
+        if self._table is None:
+            import pandas as pd
+
+            table = pd.DataFrame(self.columns)
+            table.attrs.update(self.attrs)
+            self._table = table
+        return self._table
 
 
 def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
@@ -165,9 +189,10 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
             dbc = {**{b: list(v) for b, v in smap.dbc_per_bus.items()}, "*": list(smap.dbc)}
         dec = CanDecoder(dbc)
         series = dec.decode(frames, names)
-        unk = dec.unknown_ids(frames)
+        unk = dec.unknown_counts(frames)
         unknown = {f"{b}:0x{int(i):X}": int(c) for b, i, c in
-                   zip(unk["bus"], unk["arbitration_id"], unk["count"], strict=True)}
+                   zip(unk["bus"], unk["arbitration_id"].tolist(), unk["count"].tolist(),
+                       strict=True)}
         return series, rep, unknown, bool(frames.absolute)
     if kind == "mcap":
         from pipelines.recordings.io.mcap import read_mcap
@@ -283,15 +308,14 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         reports.append(ChannelReport(ch.name, ch.source, ch.unit or s.unit, factor,
                                      checks.to_dict(), float(np.mean(valid)),
                                      x.n_not_available, x.n_error, x.source_addresses))
-    table = pd.DataFrame(cols)
     start_abs = None
     if absolute or rep.start_time_ns is not None:
         start_abs = dt.datetime.fromtimestamp(t_start / 1e9, tz=dt.UTC).isoformat()
-    table.attrs.update({"source": str(p), "rate_hz": float(rate),
-                        "start_time_utc": start_abs, "start_time_ns": int(t_start)})
+    attrs = {"source": str(p), "rate_hz": float(rate), "start_time_utc": start_abs,
+             "start_time_ns": int(t_start)}
     report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
                           warnings)
-    return IngestResult(table, report)
+    return IngestResult(cols, attrs, report)
 
 
 @dataclass
@@ -323,6 +347,9 @@ def read_signal_table(path: str | os.PathLike[str],
     already (as ``ptoid ingest`` writes; ``uniform=False`` accepts any increasing time
     column); with it, the recording is ingested.
     """
+    import pandas as pd
+
+    from ident.signal_table import validate_signal_table
     from pipelines.recordings.sidecar import sidecar_map
 
     p = Path(path)

@@ -22,35 +22,52 @@ Names
     Signals are named ``"Message.Signal"``. A message name defined for several buses is
     qualified with the bus key: ``"can1:EEC1.EngineSpeed"`` (qualified names are always
     accepted).
+The plan cache
+    cantools, with python-can and asammdf that it imports, takes 0.4-0.7 s to import, more
+    than reading a million frames. The messages' plans of a DBC file are therefore kept in a
+    small JSON file under :func:`plan_cache_dir`, named by the SHA-256 of the file's bytes
+    (with the cantools version, the ``strict`` flag, the format and :data:`PLAN_FORMAT`), and
+    a DBC seen before is decoded without importing cantools. A miss parses with cantools as
+    always and writes the entry (a temporary file, then ``os.replace``: concurrent writers
+    leave one whole entry); an unreadable or unexpected entry counts as a miss; errors are
+    never cached, so a bad DBC gets cantools' message every time. ``PTOID_CACHE_DIR`` moves
+    the cache (``off`` turns it off). ``tests/io_can/test_plan_cache.py`` decodes with cached
+    plans against cantools.
 """
 
 from __future__ import annotations
 
 import difflib
+import hashlib
+import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
-import cantools
 import numpy as np
-import pandas as pd
-from cantools.database.can import Database, Message
 
 from pipelines.recordings.io.can import j1939
 from pipelines.recordings.io.can.bits import BitField, PayloadWords, raw_to_number
 from pipelines.recordings.io.frames import FrameTable, SignalSeries
 from sim.errors import PtoidError
 
+if TYPE_CHECKING:  # the reports are DataFrames; decoding needs no pandas; nor cantools
+    import pandas as pd  # when the plans of the DBC are cached
+    from cantools.database.can import Database, Message
+
 #: Bus key of the default DBC(s) in a per-bus specification.
 DEFAULT_BUS = "*"
 #: Above this many messages to decode, distinct ids are listed first and absent messages skipped.
 _PREFILTER_MESSAGES = 8
 
-DbcSource: TypeAlias = str | os.PathLike[str] | Database
-DbcSpec: TypeAlias = (DbcSource | Sequence[DbcSource]
-                      | Mapping[object, DbcSource | Sequence[DbcSource]])
+#: Version of the cached plan layout (part of the cache key).
+PLAN_FORMAT = 1
+
+DbcSource: TypeAlias = "str | os.PathLike[str] | Database"
+DbcSpec: TypeAlias = ("DbcSource | Sequence[DbcSource]"
+                      " | Mapping[object, DbcSource | Sequence[DbcSource]]")
 
 
 class DbcError(PtoidError):
@@ -81,14 +98,13 @@ def load_database(source: DbcSource, strict: bool = True) -> tuple[Database, str
         The file is missing or cantools cannot parse it (the message names the file and
         repeats what cantools said).
     """
+    import cantools
+    from cantools.database.can import Database
+
     if isinstance(source, Database):
         return source, "<cantools Database>"
-    path = Path(source)
-    if not path.exists():
-        raise DbcError(f"DBC file not found: {path}")
-    if not path.is_file():
-        raise DbcError(f"DBC path is not a file: {path}")
-    fmt = "dbc" if path.suffix.lower() == ".dbc" else None
+    path = _checked_path(source)
+    fmt = _format_of(path)
     try:
         db = cantools.database.load_file(path, database_format=fmt, strict=strict)
     except Exception as exc:  # cantools raises many types for a bad file; all mean "bad DBC"
@@ -97,6 +113,19 @@ def load_database(source: DbcSource, strict: bool = True) -> tuple[Database, str
     if not isinstance(db, Database):
         raise DbcError(f"{path}: not a CAN database (cantools read a diagnostics database)")
     return db, str(path)
+
+
+def _checked_path(source: str | os.PathLike[str]) -> Path:
+    path = Path(source)
+    if not path.exists():
+        raise DbcError(f"DBC file not found: {path}")
+    if not path.is_file():
+        raise DbcError(f"DBC path is not a file: {path}")
+    return path
+
+
+def _format_of(path: Path) -> str | None:
+    return "dbc" if path.suffix.lower() == ".dbc" else None
 
 
 def _is_j1939(message: Message, db: Database) -> bool:
@@ -162,16 +191,151 @@ def _signal_plans(message: Message, j1939_msg: bool) -> dict[str, _SignalPlan]:
     return out
 
 
+@dataclass(frozen=True)
+class _MessageDef:
+    """What the plans need of one (non-container) message of a DBC, cantools-free."""
+
+    name: str
+    frame_id: int
+    is_extended: bool
+    is_j1939: bool
+    signals: dict[str, _SignalPlan]
+
+
+def _defs_of_database(db: Database) -> list[_MessageDef]:
+    out = []
+    for m in db.messages:
+        if m.is_container:
+            continue
+        ext = bool(m.is_extended_frame)
+        is_j = _is_j1939(m, db) and ext
+        out.append(_MessageDef(m.name, int(m.frame_id), ext, is_j, _signal_plans(m, is_j)))
+    return out
+
+
+def plan_cache_dir() -> Path | None:
+    """Where the DBC plans are cached: ``$PTOID_CACHE_DIR/dbc`` when set (``off``: no
+    cache), else ``$XDG_CACHE_HOME/ptoid/dbc`` or ``~/.cache/ptoid/dbc``."""
+    env = os.environ.get("PTOID_CACHE_DIR")
+    if env is not None:
+        if env.strip().lower() in ("", "off", "0", "none"):
+            return None
+        return Path(env).expanduser() / "dbc"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "ptoid" / "dbc"
+
+
+def _cantools_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("cantools")
+    except PackageNotFoundError:  # pragma: no cover - cantools is a dependency
+        return "?"
+
+
+def _plan_key(raw: bytes, fmt: str | None, strict: bool) -> str:
+    h = hashlib.sha256(f"ptoid-dbc-plan {PLAN_FORMAT} cantools {_cantools_version()} "
+                       f"format {fmt} strict {strict}\n".encode())
+    h.update(raw)
+    return h.hexdigest()
+
+
+def _plan_to_json(d: _MessageDef) -> dict[str, Any]:
+    return {"name": d.name, "frame_id": d.frame_id, "is_extended": d.is_extended,
+            "is_j1939": d.is_j1939,
+            "signals": [{"name": sp.name, "start": sp.field.start, "length": sp.field.length,
+                         "big_endian": sp.field.big_endian, "signed": sp.field.signed,
+                         "is_float": sp.field.is_float, "scale": sp.scale,
+                         "offset": sp.offset, "unit": sp.unit,
+                         "choices": [[k, v] for k, v in sp.choices.items()],
+                         "mux_signal": sp.mux_signal, "mux_ids": list(sp.mux_ids),
+                         "range_rule": sp.range_rule} for sp in d.signals.values()]}
+
+
+def _plan_from_json(m: Any) -> _MessageDef:
+    sigs: dict[str, _SignalPlan] = {}
+    for s in m["signals"]:
+        bf = BitField(int(s["start"]), int(s["length"]), bool(s["big_endian"]),
+                      bool(s["signed"]), bool(s["is_float"]))
+        mux = s["mux_signal"]
+        sigs[str(s["name"])] = _SignalPlan(
+            str(s["name"]), bf, float(s["scale"]), float(s["offset"]), str(s["unit"]),
+            {int(k): str(v) for k, v in s["choices"]}, None if mux is None else str(mux),
+            tuple(int(i) for i in s["mux_ids"]), bool(s["range_rule"]))
+    return _MessageDef(str(m["name"]), int(m["frame_id"]), bool(m["is_extended"]),
+                       bool(m["is_j1939"]), sigs)
+
+
+def _read_cached(path: Path) -> list[_MessageDef] | None:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if doc.get("format") != PLAN_FORMAT:
+            return None
+        return [_plan_from_json(m) for m in doc["messages"]]
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return None  # missing, half-written by an old version, or not ours: a miss
+
+
+def _write_cached(path: Path, defs: list[_MessageDef], source: Path) -> None:
+    """Write one cache entry atomically; a cache that cannot be written is no error."""
+    import tempfile
+
+    doc = {"format": PLAN_FORMAT, "source": str(source),
+           "messages": [_plan_to_json(d) for d in defs]}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(doc, fh)
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+    except (OSError, TypeError, ValueError):
+        pass
+
+
+def load_message_defs(source: DbcSource, strict: bool = True
+                      ) -> tuple[list[_MessageDef], str]:
+    """The messages of one DBC (from the plan cache when the file was seen) and its label.
+
+    Raises
+    ------
+    DbcError
+        As :func:`load_database` (errors come from cantools, never from the cache).
+    """
+    if not isinstance(source, (str, os.PathLike)):
+        db, label = load_database(source, strict)
+        return _defs_of_database(db), label
+    path = _checked_path(source)
+    cache = plan_cache_dir()
+    if cache is None:
+        db, label = load_database(path, strict)
+        return _defs_of_database(db), label
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DbcError(f"{path}: cannot read the DBC: {exc}") from exc
+    entry = cache / f"{_plan_key(raw, _format_of(path), strict)}.json"
+    defs = _read_cached(entry)
+    if defs is None:
+        db, label = load_database(path, strict)
+        defs = _defs_of_database(db)
+        _write_cached(entry, defs, path)
+    return defs, str(path)
+
+
 def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool) -> None:
     by_id: dict[tuple[int, bool], str] = {}
     by_name: dict[str, _MessagePlan] = {}
     for src in sources:
-        db, label = load_database(src, strict)
-        for m in db.messages:
-            if m.is_container:
-                continue
-            fid = int(m.frame_id)
-            ext = bool(m.is_extended_frame)
+        defs, label = load_message_defs(src, strict)
+        for m in defs:
+            fid = m.frame_id
+            ext = m.is_extended
             if (fid, ext) in by_id:
                 continue  # first DBC that defines the identifier wins
             if m.name in by_name:
@@ -181,9 +345,9 @@ def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool) -> N
                     f"0x{other.frame_id:X} in {other.dbc} and 0x{fid:X} in {label}"
                     + (f" (bus {scope.name!r})" if scope.name else "")
                     + "; rename one or give each bus its own DBC")
-            is_j = _is_j1939(m, db) and ext
+            is_j = m.is_j1939
             plan = _MessagePlan(m.name, fid, ext, is_j, j1939.pgn_of_id(fid) if ext else -1,
-                                scope.name, label, _signal_plans(m, is_j))
+                                scope.name, label, m.signals)
             by_id[(fid, ext)] = m.name
             by_name[m.name] = plan
             scope.plans.append(plan)
@@ -225,7 +389,7 @@ class _Frames:
     def may_hold(self, plan: _MessagePlan) -> bool:
         """Cheap pre-check against the distinct identifiers (computed once, on demand)."""
         if self._present is None:
-            uniq = np.asarray(pd.unique(self.ids), dtype=np.uint32)
+            uniq = np.unique(self.ids)
             self._present = (frozenset(uniq.tolist()),
                              frozenset(j1939.pgns(uniq).tolist()))
         return plan.pgn in self._present[1] if plan.is_j1939 else (
@@ -539,6 +703,34 @@ class CanDecoder:
             claimed |= hit if ok is None else hit & ok
         return claimed
 
+    def unknown_counts(self, frames: FrameTable) -> dict[str, Any]:
+        """:meth:`unknown_ids` as plain columns (no pandas): ``bus`` (list of str),
+        ``arbitration_id`` (uint32), ``is_extended`` (bool), ``count``, ``first_ns``,
+        ``last_ns`` (int64); one entry per (bus, id, format), most frequent first (ties in
+        the order of bus code, id, format)."""
+        fr = _Frames(frames)
+        unk = fr.data_ok & ~self._claimed(fr)
+        if not unk.any():
+            return {"bus": [], "arbitration_id": np.zeros(0, np.uint32),
+                    "is_extended": np.zeros(0, bool), "count": np.zeros(0, np.int64),
+                    "first_ns": np.zeros(0, np.int64), "last_ns": np.zeros(0, np.int64)}
+        code = np.asarray(frames.channel)[unk]
+        ids = fr.ids[unk]
+        ext = np.asarray(frames.is_extended, bool)[unk]
+        t = np.asarray(frames.timestamp, np.int64)[unk]
+        order = np.lexsort((ext, ids, code))
+        code, ids, ext, t = code[order], ids[order], ext[order], t[order]
+        new = np.ones(code.size, bool)
+        new[1:] = (code[1:] != code[:-1]) | (ids[1:] != ids[:-1]) | (ext[1:] != ext[:-1])
+        starts = np.flatnonzero(new)
+        count = np.diff(np.append(starts, code.size)).astype(np.int64)
+        first = np.minimum.reduceat(t, starts)
+        last = np.maximum.reduceat(t, starts)
+        rank = np.argsort(-count, kind="stable")
+        return {"bus": [fr.bus_names[c] for c in code[starts][rank].tolist()],
+                "arbitration_id": ids[starts][rank], "is_extended": ext[starts][rank],
+                "count": count[rank], "first_ns": first[rank], "last_ns": last[rank]}
+
     def unknown_ids(self, frames: FrameTable) -> pd.DataFrame:
         """Identifiers of data frames that no DBC message matches (on their bus).
 
@@ -548,18 +740,12 @@ class CanDecoder:
             Columns ``bus``, ``arbitration_id``, ``is_extended``, ``count``, ``first_ns``,
             ``last_ns``; one row per (bus, id, format), most frequent first.
         """
-        cols = ["bus", "arbitration_id", "is_extended", "count", "first_ns", "last_ns"]
-        fr = _Frames(frames)
-        unk = fr.data_ok & ~self._claimed(fr)
-        if not unk.any():
-            return pd.DataFrame({c: [] for c in cols})
-        df = pd.DataFrame({"code": frames.channel[unk], "arbitration_id": fr.ids[unk],
-                           "is_extended": np.asarray(frames.is_extended, bool)[unk],
-                           "t": frames.timestamp[unk]})
-        g = df.groupby(["code", "arbitration_id", "is_extended"], sort=True)["t"]
-        res = g.agg(count="size", first_ns="min", last_ns="max").reset_index()
-        res.insert(0, "bus", [fr.bus_names[c] for c in res.pop("code")])
-        return res.sort_values("count", ascending=False, kind="stable").reset_index(drop=True)
+        import pandas as pd
+
+        unk = self.unknown_counts(frames)
+        if not unk["bus"]:
+            return pd.DataFrame({c: [] for c in unk})
+        return pd.DataFrame(unk)
 
     def contents(self, frames: FrameTable, include_empty: bool = False) -> pd.DataFrame:
         """What the recording holds: decoded signals with counts and rates, then unknown ids.
@@ -580,6 +766,8 @@ class CanDecoder:
             ``is_state`` and ``known`` (False for the unknown-id rows, which have empty
             message and signal).
         """
+        import pandas as pd
+
         fr = _Frames(frames)
         fr.prefilter = True
         rows: list[dict[str, object]] = []
@@ -626,8 +814,12 @@ def _timing(t: np.ndarray) -> dict[str, object]:
 
 
 def _as_list(value: object) -> list[DbcSource]:
-    if isinstance(value, (str, os.PathLike, Database)):
+    if isinstance(value, (str, os.PathLike)):
         return [value]
     if isinstance(value, Sequence):
         return list(value)
+    from cantools.database.can import Database
+
+    if isinstance(value, Database):
+        return [value]
     raise DbcError(f"expected a DBC path, a list of paths or a dict bus → paths, got {value!r}")
