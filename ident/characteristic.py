@@ -166,7 +166,8 @@ def _offsets(p: lmfit.Parameters | dict[str, float], n_seg: int) -> np.ndarray:
 class _Problem:
     """Residual of one model on (a subsample of) a record."""
 
-    def __init__(self, model: str, rec: TwistRecord, sigma: float, idx: np.ndarray | None,
+    def __init__(self, model: str | Candidate, rec: TwistRecord, sigma: float,
+                 idx: np.ndarray | None,
                  slip: SlipSegmentation | None = None, pitch: float = math.inf,
                  smooth: tuple[np.ndarray, np.ndarray] | None = None):
         self.cand = candidate(model)
@@ -599,23 +600,71 @@ def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Paramet
     return out
 
 
+@dataclasses.dataclass
+class _Fit:
+    """What the stages of one candidate's fit share (:func:`_fit_one`)."""
+
+    rec: TwistRecord
+    sigma: float
+    cand: Candidate
+    pitch: float
+    p: lmfit.Parameters
+    given: set[str]
+    threshold: float
+    extra: dict[str, Any]
+    unident: dict[str, str] = dataclasses.field(default_factory=dict)
+    times: dict[str, float] = dataclasses.field(default_factory=dict)
+    slip: SlipSegmentation | None = None
+    smooth: tuple[np.ndarray, np.ndarray] | None = None
+    prior: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    warm: np.ndarray | None = None
+
+    @property
+    def n_all(self) -> int:
+        return int(self.rec.torque.size)
+
+    def problem(self, n: int, smooth: bool = True) -> _Problem:
+        """The residual on (at most) ``n`` evenly spaced samples, with the priors."""
+        prob = _Problem(self.cand, self.rec, self.sigma, _subsample(self.n_all, n), self.slip,
+                        self.pitch, self.smooth if smooth else None)
+        prob.prior = self.prior
+        return prob
+
+
 def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Parameters | None,
              method: str, global_stage: bool, pitch: float,
              drift_tau: float | None = None, cache: dict[Any, Any] | None = None,
              skew: list[tuple[float, np.ndarray, np.ndarray]] | None = None
              ) -> EstimatorOutput:
     """One model with a given clutch pitch (see :func:`fit_characteristic`); ``skew``: the
-    alignment sensitivities on the final samples (:func:`_skew_columns`)."""
-    span = float(np.ptp(rec.torque))
-    model = cand.name
-    p = default_parameters(model, rec.n_segments, rec.source == "angles",
+    alignment sensitivities on the final samples (:func:`_skew_columns`). The stages:
+    :func:`_setup`, :func:`_warm_spline`, :func:`_start_values`, :func:`_global_stage`,
+    :func:`_anneal`, :func:`_polish` and :func:`_verdict`."""
+    f = _setup(rec, sigma, cand, params, pitch, drift_tau)
+    _warm_spline(f, drift_tau, cache)
+    _start_values(f)
+    t0 = _time.perf_counter()
+    _global_stage(f, global_stage)
+    f.times["global"] = _time.perf_counter() - t0
+    t0 = _time.perf_counter()
+    nfev = _anneal(f, method)
+    f.times["anneal"] = _time.perf_counter() - t0
+    t0 = _time.perf_counter()
+    res, full, covar, var_names = _polish(f, method, drift_tau, cache, skew)
+    f.times["polish"] = _time.perf_counter() - t0
+    return _verdict(f, res, full, covar, var_names, nfev + int(res.nfev))
+
+
+def _setup(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Parameters | None,
+           pitch: float, drift_tau: float | None) -> _Fit:
+    """The candidate's parameters with the caller's, the vary flags of the nuisance terms,
+    the contact threshold and the structure checks."""
+    p = default_parameters(cand.name, rec.n_segments, rec.source == "angles",
                            rec.scale_basis is not None)
     given = _merge(p, params)
     given.discard("pitch")
     if "pitch" in p:
         p["pitch"].set(value=pitch, vary=False)
-    vary_off = p["twist_offset"].vary
-    vary_drift = p["twist_drift"].vary
     # with the drift spline the scale basis is left out unless the caller frees it: even
     # with its slow part projected out it follows the drive-side angle fluctuation, which
     # under a narrow-band load moves with the twist itself and trades off against k; what
@@ -631,44 +680,52 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
     extra: dict[str, Any] = {"sigma_torque": sigma, "twist_source": rec.source,
                              "segments": rec.segments, "dropped": rec.dropped,
                              "threshold": threshold}
-    unident: dict[str, str] = {}
-    times: dict[str, float] = {}
-    gap_name = cand.gap
-    n_all = rec.torque.size
-
-    # ---- identifiability of the structure ---------------------------------------------------
-    unident.update(cand.check_structure(rec.torque, threshold, p, pitch))
-    for pname in unident:
+    f = _Fit(rec, sigma, cand, pitch, p, given, threshold, extra)
+    # ---- identifiability of the structure
+    f.unident.update(cand.check_structure(rec.torque, threshold, p, pitch))
+    for pname in f.unident:
         p[pname].set(value=0.0, vary=False)
+    return f
 
-    # ---- warm start of the drift spline ------------------------------------------------------
-    # the hardening spring (a smooth law that contains the linear one) starts from the
-    # linear candidate's twist-offset spline: on a record with a strong wander its start
-    # stage would otherwise work on a twist whose level drifts by more than the curvature
-    # shows, and settle on the wrong branch (a large offset and a low k). The threshold
-    # laws do not: the linear spline absorbs part of their contact events.
-    warm = None
-    if drift_tau and rec.source == "speeds" and cache is not None and cand.hardening \
-            and ("linear_spline", drift_tau) in cache:
-        from ident.drift import evaluate_spline
 
-        warm = np.asarray(cache[("linear_spline", drift_tau)])
-        try:
-            off, rate = evaluate_spline(rec.time, rec.segment, drift_tau, rec.segments, warm)
-        except ValueError:
-            warm = None
-        else:
-            rec = dataclasses.replace(rec, twist=rec.twist + off, twist_rate=rec.twist_rate + rate)
-            extra["drift_warm_start"] = "the linear candidate's spline"
+def _warm_spline(f: _Fit, drift_tau: float | None, cache: dict[Any, Any] | None) -> None:
+    """Warm start of the drift spline: the hardening spring (a smooth law that contains the
+    linear one) starts from the linear candidate's twist-offset spline. On a record with a
+    strong wander its start stage would otherwise work on a twist whose level drifts by
+    more than the curvature shows, and settle on the wrong branch (a large offset and a low
+    k). The threshold laws do not: the linear spline absorbs part of their contact events.
+    """
+    rec = f.rec
+    if not (drift_tau and rec.source == "speeds" and cache is not None and f.cand.hardening
+            and ("linear_spline", drift_tau) in cache):
+        return
+    from ident.drift import evaluate_spline
 
-    # ---- start values -----------------------------------------------------------------------
+    warm = np.asarray(cache[("linear_spline", drift_tau)])
+    try:
+        off, rate = evaluate_spline(rec.time, rec.segment, drift_tau, rec.segments, warm)
+    except ValueError:
+        return
+    f.warm = warm
+    f.rec = dataclasses.replace(rec, twist=rec.twist + off, twist_rate=rec.twist_rate + rate)
+    f.extra["drift_warm_start"] = "the linear candidate's spline"
+
+
+def _start_values(f: _Fit) -> None:
+    """Start values from the data (:func:`ident.char_start.data_start`, or the slip
+    detection), the caller's where given, the better of the two on the hard law."""
     t0 = _time.perf_counter()
-    slip = None
+    rec, p, cand, extra, unident = f.rec, f.p, f.cand, f.extra, f.unident
+    vary_off = p["twist_offset"].vary
+    vary_drift = p["twist_drift"].vary
+    vary_scale = p["twist_scale"].vary
+    gap_name = cand.gap
     off0 = _offsets(p, rec.n_segments)
     if cand.slip:
         slip, k_s, c_s, d_s, e_s, soff = detect_slip(
-            rec, sigma, vary_drift=vary_drift, drift=p["twist_drift"].value,
+            rec, f.sigma, vary_drift=vary_drift, drift=p["twist_drift"].value,
             vary_scale=vary_scale)
+        f.slip = slip
         start: dict[str, Any] = {"k": k_s, "c": c_s, "drift": d_s, "scale": e_s,
                                  "offsets": soff, "slip_torque": slip.level}
         for i in range(rec.n_segments):  # solved inside the residual (variable projection)
@@ -685,17 +742,17 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
             p["slip_torque"].set(value=max(np.max(np.abs(rec.torque)) * 10.0, 1.0),
                                  min=0.0, vary=False)
     else:
-        sidx = _subsample(n_all, 200_000)
+        sidx = _subsample(f.n_all, 200_000)
         srec = rec if sidx is None else _sub_record(rec, sidx)
-        start = data_start(model, srec, threshold, off0, vary_off, p["twist_drift"].value,
+        start = data_start(cand, srec, f.threshold, off0, vary_off, p["twist_drift"].value,
                            vary_drift, gap_known=None if gap_name is None or p[gap_name].vary
-                           else p[gap_name].value, vary_scale=vary_scale, pitch=pitch)
+                           else p[gap_name].value, vary_scale=vary_scale, pitch=f.pitch)
     extra["start"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                       for k, v in start.items()}
 
     def set_start(pname: str, value: float) -> None:
         q = p[pname]
-        if q.vary and pname not in given and q.expr is None and np.isfinite(value):
+        if q.vary and pname not in f.given and q.expr is None and np.isfinite(value):
             lo = q.min if np.isfinite(q.min) else -np.inf
             hi = q.max if np.isfinite(q.max) else np.inf
             q.value = float(np.clip(value, lo, hi))
@@ -715,87 +772,110 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
         set_start("k1", float(start.get("k1", 0.0)))
     if cand.slip and "slip_torque" not in unident:
         set_start("slip_torque", float(start["slip_torque"]))
-    if given & {n for n in p if p[n].vary}:
+    if f.given & {n for n in p if p[n].vary}:
         # multi-start: the caller's start values against the data's, on the hard law
-        probe = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch)
+        probe = f.problem(ANNEAL_SAMPLES, smooth=False)
+        probe.prior = {}
         data_p = p.copy()
-        for pname in given:
+        for pname in f.given:
             if p[pname].vary:
                 data_p[pname].value = _data_value(pname, start, p[pname])
         cu, cd = (float(np.sum(probe.residual(q) ** 2)) for q in (p, data_p))
         extra["start_cost"] = {"given": cu, "data": cd}
         if np.isfinite(cd) and (cd < cu or not np.isfinite(cu)):
-            p = data_p
-    times["start"] = _time.perf_counter() - t0
+            f.p = data_p
+    f.times["start"] = _time.perf_counter() - t0
+    f.prior = {"twist_scale": (0.0, SCALE_PRIOR)} if f.p["twist_scale"].vary else {}
+    f.smooth = _smoothed(rec) if cand.overrun and np.isfinite(f.pitch) else None
+    extra["priors"] = f.prior
 
-    prior = {"twist_scale": (0.0, SCALE_PRIOR)} if p["twist_scale"].vary else {}
-    smooth = _smoothed(rec) if cand.overrun and np.isfinite(pitch) else None
-    extra["priors"] = prior
 
-    # ---- global stage on the thresholds -----------------------------------------------------
-    t0 = _time.perf_counter()
-    gidx = _subsample(n_all, GRID_SAMPLES)
-    idx = np.arange(n_all) if gidx is None else gidx
-    tt = rec.time[idx]
-    yscale = float(np.std(rec.twist[idx] - np.polyval(np.polyfit(tt, rec.twist[idx], 1), tt)))
-    yscale = max(yscale, 1e-9)
+def _twist_scale(f: _Fit, idx: np.ndarray) -> float:
+    """The detrended twist's SD on the samples ``idx``, rad (the grid's and the annealing's
+    scale)."""
+    tt = f.rec.time[idx]
+    y = f.rec.twist[idx]
+    return max(float(np.std(y - np.polyval(np.polyfit(tt, y, 1), tt))), 1e-9)
+
+
+def _global_stage(f: _Fit, global_stage: bool) -> None:
+    """The global stage on the thresholds (:func:`ident.char_start.grid_thresholds`)."""
+    p, cand, rec = f.p, f.cand, f.rec
+    gap_name = cand.gap
+    gidx = _subsample(f.n_all, GRID_SAMPLES)
+    idx = np.arange(f.n_all) if gidx is None else gidx
+    yscale = _twist_scale(f, idx)
     grid_gap = bool(gap_name and p[gap_name].vary and p[gap_name].expr is None)
-    grid_off = bool(cand.opens and vary_off
-                    and p["twist_offset"].expr is None)
-    if global_stage and (grid_gap or grid_off):
-        best = grid_thresholds(model, rec, idx, p[gap_name].value if gap_name else 0.0,
-                               grid_gap, p["twist_offset"].value, grid_off,
-                               _offsets(p, rec.n_segments), p["twist_drift"].value,
-                               0.2 * yscale, p["twist_scale"].value, pitch,
-                               None if smooth is None else smooth[0])
-        extra["grid"] = best
-        if grid_gap and gap_name:
-            p[gap_name].value = best["gap"]
-        if grid_off:
-            p["twist_offset"].value = best["offset"]
-        for pname in ("k", "c"):
-            if p[pname].vary and p[pname].expr is None and best[pname] > 0:
-                p[pname].value = float(np.clip(best[pname], p[pname].min, p[pname].max))
-    times["global"] = _time.perf_counter() - t0
+    grid_off = bool(cand.opens and p["twist_offset"].vary and p["twist_offset"].expr is None)
+    if not (global_stage and (grid_gap or grid_off)):
+        return
+    best = grid_thresholds(cand, rec, idx, p[gap_name].value if gap_name else 0.0,
+                           grid_gap, p["twist_offset"].value, grid_off,
+                           _offsets(p, rec.n_segments), p["twist_drift"].value,
+                           0.2 * yscale, p["twist_scale"].value, f.pitch,
+                           None if f.smooth is None else f.smooth[0])
+    f.extra["grid"] = best
+    if grid_gap and gap_name:
+        p[gap_name].value = best["gap"]
+    if grid_off:
+        p["twist_offset"].value = best["offset"]
+    for pname in ("k", "c"):
+        if p[pname].vary and p[pname].expr is None and best[pname] > 0:
+            p[pname].value = float(np.clip(best[pname], p[pname].min, p[pname].max))
 
-    # ---- annealing on the subsample ---------------------------------------------------------
-    t0 = _time.perf_counter()
+
+def _anneal(f: _Fit, method: str) -> int:
+    """Annealing on the subsample (the laws that open): smoothed laws of decreasing width;
+    returns the function evaluations."""
     nfev = 0
     schedule: list[float] = []
-    if cand.opens:
-        sub = _Problem(model, rec, sigma, _subsample(n_all, ANNEAL_SAMPLES), slip, pitch,
-                       smooth)
-        sub.prior = prior
-        gscale = max(p[gap_name].value, 0.1 * yscale) if gap_name else 0.1 * yscale
+    if f.cand.opens:
+        sub = f.problem(ANNEAL_SAMPLES)
+        gidx = _subsample(f.n_all, GRID_SAMPLES)
+        yscale = _twist_scale(f, np.arange(f.n_all) if gidx is None else gidx)
+        gap_name = f.cand.gap
+        gscale = max(f.p[gap_name].value, 0.1 * yscale) if gap_name else 0.1 * yscale
         for frac in ANNEAL:
             sub.eps = frac * gscale
             schedule.append(sub.eps)
-            r = _minimize(sub, p, method, 200)
+            r = _minimize(sub, f.p, method, 200)
             nfev += r.nfev
-            p = r.params
-    extra["schedule"] = schedule
-    times["anneal"] = _time.perf_counter() - t0
+            f.p = r.params
+    f.extra["schedule"] = schedule
+    return nfev
 
-    # ---- polish: the hard law (lmfit on a subsample, Gauss-Newton on all samples) ----------
-    t0 = _time.perf_counter()
-    psub = _Problem(model, rec, sigma, _subsample(n_all, POLISH_SAMPLES), slip, pitch, smooth)
-    psub.prior = prior
-    res = _minimize(psub, p, method, 400)
-    nfev += res.nfev
-    extra["nfev_polish"] = int(res.nfev)
-    full = _Problem(model, rec, sigma, _subsample(n_all, FINAL_SAMPLES), slip, pitch, smooth)
+
+def _polish(f: _Fit, method: str, drift_tau: float | None, cache: dict[Any, Any] | None,
+            skew: list[tuple[float, np.ndarray, np.ndarray]] | None
+            ) -> tuple[Any, _Problem, np.ndarray | None, list[str]]:
+    """The hard law: lmfit on a subsample, Gauss-Newton on the final samples (with the
+    drift spline's rounds); returns lmfit's result, the final problem, the covariance and
+    the varied names. ``f.p`` holds the solution."""
+    psub = f.problem(POLISH_SAMPLES)
+    res = _minimize(psub, f.p, method, 400)
+    f.extra["nfev_polish"] = int(res.nfev)
+    full = f.problem(FINAL_SAMPLES)
     var_names = [n for n in res.params if res.params[n].vary and res.params[n].expr is None]
-    full.prior = psub.prior
-    drift = bool(drift_tau and rec.source == "speeds")
+    drift = bool(drift_tau and f.rec.source == "speeds")
     p, covar, gn = _gauss_newton(full, res.params, var_names, n_iter=2 if drift else 3,
                                  covariance=not drift)
     if drift:
         assert drift_tau is not None
-        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, extra, cache,
-                                     rec.segments, warm, skew)
+        p, covar, gn = _drift_rounds(full, p, var_names, drift_tau, gn, f.extra, cache,
+                                     f.rec.segments, f.warm, skew)
     p.update_constraints()
-    extra.update(gn)
-    times["polish"] = _time.perf_counter() - t0
+    f.extra.update(gn)
+    f.p = p
+    return res, full, covar, var_names
+
+
+def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
+             var_names: list[str], nfev: int) -> EstimatorOutput:
+    """Diagnostics and the verdict: the trace, the convergence and sanity checks, the
+    clutch and slip statistics, the identifiability after the fit."""
+    p, cand, extra, unident, slip, sigma = f.p, f.cand, f.extra, f.unident, f.slip, f.sigma
+    span = float(np.ptp(f.rec.torque))
+    gap_name = cand.gap
     law = full.predict(p).copy()
     pred = law + float(p["torque_offset"].value) if "torque_offset" in p else law
     resid = (full.tq - pred) / sigma
@@ -803,8 +883,6 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
     extra["best_fit"] = {"time": full.t.copy(), "torque": full.tq.copy(), "model": pred.copy(),
                          "twist": np.asarray(ty, dtype=float).copy(),
                          "twist_rate": np.asarray(tyd, dtype=float).copy()}
-
-    # ---- diagnostics and verdict ------------------------------------------------------------
     messages = []
     success = bool(res.success)
     if not success:
@@ -831,8 +909,8 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
         mem = full.mem
         resets = int(np.count_nonzero(np.abs(np.diff(mem)) > 0.0))
         moved = float(np.ptp(mem))
-        extra.update(pitch=pitch, memory_moves=resets, memory_travel=moved)
-        unident.update(cand.check_memory(p, var_names, pitch, moved,
+        extra.update(pitch=f.pitch, memory_moves=resets, memory_travel=moved)
+        unident.update(cand.check_memory(p, var_names, f.pitch, moved,
                                          max(5.0 * sigma / max(p["k"].value, 1e-300), 1e-4)))
     if gap_name is not None and not cand.two_sided and gap_name in unident:
         # the engagement twist is what the record determines (twist_offset − free play)
@@ -846,9 +924,9 @@ def _fit_one(rec: TwistRecord, sigma: float, cand: Candidate, params: lmfit.Para
     if len(resid) > 2:
         rr = resid - resid.mean()
         extra["residual_lag1"] = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300))
-    extra["times"] = times
+    extra["times"] = f.times
     return EstimatorOutput(
-        model=model, estimator="characteristic", params=p, residual=resid,
+        model=cand.name, estimator="characteristic", params=p, residual=resid,
         measured={"torque": full.tq.copy()}, predicted={"torque": pred},
         n_data=int(resid.size), n_free=len(var_names) + (
             int(slip.segment.max()) + 1 if cand.slip and slip is not None else 0),
