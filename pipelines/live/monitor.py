@@ -720,11 +720,10 @@ class MonitorOutput:
             self._jsonl = None
         if self.out is None:
             return None
-        path = self.out / "result.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(res.to_dict(cycles=True), indent=1))
-        os.replace(tmp, path)
-        return path
+        from pipelines.atomic import write_text
+
+        return write_text(self.out / "result.json", json.dumps(res.to_dict(cycles=True),
+                                                               indent=1))
 
 
 # -- drivers -----------------------------------------------------------------------------

@@ -20,6 +20,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+# the atomic writers live in pipelines.atomic; batch code imports them from here too
+from pipelines.atomic import tmp_name as tmp_name
+from pipelines.atomic import write_bytes as write_bytes
+from pipelines.atomic import write_text
 from sim.errors import PtoidError
 
 #: sub-folder of the output folder with the batch's own bookkeeping
@@ -29,33 +33,6 @@ CHUNK = 1 << 20
 
 class BatchError(PtoidError):
     """A batch cannot run: bad inputs, output folder, map, scheduler (one-line message)."""
-
-
-def tmp_name(path: Path) -> Path:
-    """A unique temporary sibling of ``path`` (dot name ending in ``.tmp``)."""
-    return path.with_name(f".{path.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp")
-
-
-def write_bytes(path: str | os.PathLike[str], data: bytes, *, fsync: bool = True) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename)."""
-    p = Path(path)
-    t = tmp_name(p)
-    try:
-        with open(t, "wb") as fh:
-            fh.write(data)
-            if fsync:
-                fh.flush()
-                os.fsync(fh.fileno())
-        os.replace(t, p)
-    except BaseException:
-        t.unlink(missing_ok=True)
-        raise
-    return p
-
-
-def write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write UTF-8 ``text`` atomically."""
-    return write_bytes(path, text.encode("utf-8"))
 
 
 def write_json(path: str | os.PathLike[str], doc: Any) -> Path:
