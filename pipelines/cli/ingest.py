@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +61,27 @@ def write_table(res: Any, out: Path) -> None:
     tmp.replace(out)
 
 
+def _import_numpy_with_one_blas_thread() -> None:
+    """Import NumPy with OpenBLAS started on one thread, unless NumPy is loaded already or
+    the user chose ``OPENBLAS_NUM_THREADS``.
+
+    Ingesting does no threaded linear algebra (interpolation, medians, at most a sosfiltfilt
+    or a banded spline solve), and starting OpenBLAS's thread pool is 60 ms of the command's
+    second. OpenBLAS reads the variable once, when NumPy loads it; the environment is put
+    back right after, so nothing started later (a subprocess, another command) inherits it.
+    """
+    if "numpy" in sys.modules or "OPENBLAS_NUM_THREADS" in os.environ:
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        import numpy  # noqa: F401
+    finally:
+        del os.environ["OPENBLAS_NUM_THREADS"]
+
+
 def run(args: argparse.Namespace) -> int:
     """Ingest and write."""
+    _import_numpy_with_one_blas_thread()
     from pipelines.recordings.ingest import ingest
     from pipelines.recordings.sidecar import sidecar_map
     from pipelines.recordings.signals import load_signal_map

@@ -128,8 +128,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 #: commands that end with a quick exit. Their handlers write and close every output before
 #: they return; what the quick exit skips is the interpreter's teardown, which for a fitted
 #: 10-minute record (numba's compiled code, lmfit, scipy, half a gigabyte of arrays) takes
-#: 0.4-0.6 s, a tenth of the whole command (benchmarks/bench_fit_long.py)
-QUICK_EXIT = frozenset({"fit", "fatigue"})
+#: 0.4-0.6 s, a tenth of the whole command (benchmarks/bench_fit_long.py); for ``ingest``
+#: of a 10-minute BLF it is 0.03 s of 0.8 s (benchmarks/bench_cli.py)
+QUICK_EXIT = frozenset({"fit", "fatigue", "ingest"})
 
 
 def entry() -> None:

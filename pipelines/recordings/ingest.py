@@ -26,7 +26,14 @@ from pipelines.recordings.io.frames import (
     RecordingError,
     SignalSeries,
 )
-from pipelines.recordings.resample import anti_alias, check_times, clean_order, resample
+from pipelines.recordings.resample import (
+    LinearPlan,
+    anti_alias,
+    check_times,
+    clean_order,
+    linear_plan,
+    resample,
+)
 from pipelines.recordings.signals import SignalMap, load_signal_map
 from sim.errors import ConfigError
 
@@ -291,6 +298,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     grid = t_start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
     cols: dict[str, np.ndarray] = {"time": (grid - t_start) / 1e9}
     reports = []
+    # the channels of one message share their time array, hence their interpolation plan
+    plans: list[tuple[np.ndarray, float, LinearPlan]] = []
     for x in prepared:
         ch, s, t, v, checks, factor = x.channel, x.series, x.t, x.v, x.checks, x.factor
         gap = (smap.max_gap_s * 1e9 if smap.max_gap_s is not None
@@ -301,8 +310,14 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         # a channel slower than the grid (a 50-200 Hz speed message on a 1 kHz grid) is
         # put on it with a cubic spline: straight lines would low-pass its oscillations
         slow = checks.median_interval_ns > 1.5e9 / rate
+        plan = None
+        if not state:
+            plan = next((p for tp, gp, p in plans if tp is t and gp == gap), None)
+            if plan is None:
+                plan = linear_plan(t, grid, gap)
+                plans.append((t, gap, plan))
         vals, valid = resample(t, v, grid, max_gap=gap, state=state,
-                               cubic=slow and smap.interpolation == "cubic")
+                               cubic=slow and smap.interpolation == "cubic", plan=plan)
         cols[ch.name] = vals
         cols[f"valid_{ch.name}"] = valid
         reports.append(ChannelReport(ch.name, ch.source, ch.unit or s.unit, factor,

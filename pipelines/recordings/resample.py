@@ -133,8 +133,48 @@ def _cubic(t: np.ndarray, v: np.ndarray, g: np.ndarray, out: np.ndarray,
         out[lo:hi] = cs((g[lo:hi] - t[a]).astype(float))
 
 
+@dataclass(frozen=True)
+class LinearPlan:
+    """Where each grid time falls among the sample times, for linear interpolation.
+
+    It depends on the sample times, the grid and the longest gap only, so the channels of one
+    CAN message (the same time array) share it: :func:`linear_plan` once, :func:`resample`
+    per channel with ``plan=``.
+    """
+
+    exact: np.ndarray      # grid times equal to a sample time
+    exact_src: np.ndarray  # ... and that sample's index
+    left: np.ndarray       # index of the sample before each grid time (clipped)
+    ok: np.ndarray         # grid times interpolated between ``left`` and ``left + 1``
+    weight: np.ndarray     # the weight of sample ``left + 1``
+
+
+def linear_plan(t: np.ndarray, grid: np.ndarray, max_gap: float) -> LinearPlan:
+    """The :class:`LinearPlan` of increasing sample times ``t`` (at least one) on ``grid``
+    (both int64 ns)."""
+    t = np.asarray(t, dtype=np.int64)
+    g = np.asarray(grid, dtype=np.int64)
+    j = np.searchsorted(t, g, side="right") - 1  # last sample at or before each grid time
+    inside = (j >= 0) & (g <= t[-1])
+    jj = np.clip(j, 0, t.size - 2) if t.size > 1 else np.zeros_like(j)
+    jc = np.clip(j, 0, t.size - 1)
+    exact = inside & (t[jc] == g)
+    if t.size > 1:
+        between = inside & ~exact & (j <= t.size - 2)
+        t0 = t[jj]
+        t1 = t[jj + 1]
+        span = (t1 - t0).astype(float)
+        ok = between & (span <= max_gap) & (span > 0)
+        w = np.where(ok, (g - t0) / np.where(span > 0, span, 1.0), 0.0)
+    else:
+        ok = np.zeros(g.size, dtype=bool)
+        w = np.zeros(g.size)
+    return LinearPlan(exact, jc[exact], jj, ok, w)
+
+
 def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
-             state: bool = False, cubic: bool = False) -> tuple[np.ndarray, np.ndarray]:
+             state: bool = False, cubic: bool = False, plan: LinearPlan | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Values and validity of samples ``(t, v)`` on the grid (all times in ns).
 
     Parameters
@@ -152,6 +192,9 @@ def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
         (for a slow channel put on a faster grid: linear interpolation of a 50 Hz speed
         message loses 3 % of a 4.7 Hz oscillation's amplitude and 17 % at 12 Hz, a cubic
         spline 0.03 % and 1.3 %; the shaft twist integrated from it inherits the loss).
+    plan : LinearPlan, optional
+        :func:`linear_plan` of these ``t``, ``grid`` and ``max_gap`` (computed here when
+        not given; ignored for states).
 
     Returns
     -------
@@ -164,25 +207,19 @@ def resample(t: np.ndarray, v: np.ndarray, grid: np.ndarray, *, max_gap: float,
     out = np.full(g.size, np.nan)
     if t.size == 0:
         return out, np.zeros(g.size, dtype=bool)
-    j = np.searchsorted(t, g, side="right") - 1  # last sample at or before each grid time
-    inside = (j >= 0) & (g <= t[-1])
     if state:
+        j = np.searchsorted(t, g, side="right") - 1  # last sample at or before each grid time
+        inside = (j >= 0) & (g <= t[-1])
         jj = np.clip(j, 0, t.size - 1)
         ok = inside & ((g - t[jj]) <= max_gap)
         out[ok] = v[jj[ok]]
     else:
-        jj = np.clip(j, 0, t.size - 2) if t.size > 1 else np.zeros_like(j)
-        exact = inside & (t[np.clip(j, 0, t.size - 1)] == g)
-        out[exact] = v[np.clip(j, 0, t.size - 1)[exact]]
+        lp = plan if plan is not None else linear_plan(t, g, max_gap)
+        out[lp.exact] = v[lp.exact_src]
         if t.size > 1:
-            between = inside & ~exact & (j <= t.size - 2)
-            t0 = t[jj]
-            t1 = t[jj + 1]
-            span = (t1 - t0).astype(float)
-            ok = between & (span <= max_gap) & (span > 0)
-            w = np.where(ok, (g - t0) / np.where(span > 0, span, 1.0), 0.0)
-            vi = v[jj] + w * (v[jj + 1] - v[jj])
-            out[ok] = vi[ok]
+            jj = lp.left
+            vi = v[jj] + lp.weight * (v[jj + 1] - v[jj])
+            out[lp.ok] = vi[lp.ok]
             if cubic and t.size >= 4:
                 lin = out.copy()
                 _cubic(t, v, g, out, max_gap)

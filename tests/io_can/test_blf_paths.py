@@ -267,3 +267,37 @@ def test_ordinary_file_reads_without_numba(tmp_path: Path) -> None:
                           timeout=120, check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "False"
+
+
+def test_inflate_is_zlib(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ISA-L (when installed) returns zlib's bytes, or zlib raises its own error."""
+    rng = np.random.default_rng(3)
+    data = bytes(rng.integers(0, 256, 20000, np.uint8)) + bytes(range(256)) * 200
+    packed = zlib.compress(data, 6)
+    cases = [packed, packed + b"trailing", packed[: len(packed) // 2], b"", b"\x78\x9c"]
+    for _ in range(200):
+        bad = bytearray(packed)
+        bad[int(rng.integers(0, len(bad)))] ^= 1 << int(rng.integers(0, 8))
+        cases.append(bytes(bad))
+    for isal in (blf._isal, None):
+        monkeypatch.setattr(blf, "_isal", isal)
+        for payload in cases:
+            try:
+                want: object = zlib.decompress(payload)
+            except zlib.error as exc:
+                want = str(exc)
+            try:
+                got: object = blf.inflate(payload, len(data))
+            except zlib.error as exc:
+                got = str(exc)
+            assert got == want
+
+
+def test_same_frames_without_isal(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = write_log(tmp_path / "r.blf", random_messages(5000, seed=9))
+    a, ra = read_frames(path)
+    monkeypatch.setattr(blf, "_isal", None)
+    b, rb = read_frames(path)
+    assert ra.to_dict() == rb.to_dict()
+    for c in COLUMNS:
+        assert np.array_equal(getattr(a, c), getattr(b, c)), c

@@ -73,6 +73,30 @@ _FRAME_BODY = {1: 16, 86: 16, 73: 32, 100: 84, 101: 40}
 _BASE_HEADER = struct.Struct("<HHLL")  # after "LOBJ": header size, version, object size, type
 
 
+_isal: Any
+try:  # ISA-L's inflate (python-isal, which asammdf brings): 1.7x zlib's speed
+    from isal import isal_zlib as _isal
+except ImportError:  # pragma: no cover - depends on the environment
+    _isal = None
+
+
+def inflate(payload: bytes, usize: int) -> bytes:
+    """``zlib.decompress(payload)``, with ISA-L when it is installed.
+
+    zlib stays the reference: ISA-L's output is used only when it is as long as the
+    container says (``usize``); otherwise, and when ISA-L fails, zlib decompresses (and
+    raises its own ``zlib.error``, with its message).
+    """
+    if _isal is not None:
+        try:
+            got = _isal.decompress(payload)
+        except Exception:  # noqa: BLE001 - zlib gives the error of record below
+            got = None
+        if got is not None and len(got) == usize:
+            return bytes(got)
+    return zlib.decompress(payload)
+
+
 def _compiled() -> ModuleType:
     """The numba scanner (imported, and its cached machine code loaded, on first use)."""
     from . import _blf_compiled
@@ -312,7 +336,7 @@ class BLFReader(CanLogReader):
                 payload = body[CONTAINER.size:]
                 try:
                     if method == 2:
-                        got = zlib.decompress(payload)
+                        got = inflate(payload, usize)
                     elif method == 0:
                         got = payload
                     else:
