@@ -413,8 +413,13 @@ class FitResult:
             lines.append(f"    residual autocorrelation lag 1 = {self.residual_acf[0]:.3f}")
         lines.append("[[Parameters]]")
         for p in self.parameters.values():
+            if p.name == "overrun":  # a 0/1 structure flag of the model, not a parameter
+                if p.value:
+                    lines.append("    overrun clutch present")
+                continue
             if not p.vary:
-                lines.append(f"    {p.name:<17s} = {p.value:12.6g} {p.unit:<10s} (fixed)")
+                value = "∞" if p.value == np.inf else f"{p.value:.6g}"
+                lines.append(f"    {p.name:<17s} = {value:>12s} {p.unit:<10s} (fixed)")
                 continue
             if p.stderr is not None and p.ci95 is not None:
                 rel = f" ({100 * p.stderr / abs(p.value):.2f}%)" if p.value else ""

@@ -18,12 +18,14 @@ from typing import Any
 
 def register(subparsers: Any) -> None:
     """Add the ``regress`` sub-command."""
+    # argparse %-formats the arguments' help strings (hence "5%%" there) but prints the
+    # description as written: a single "%" here
     p = subparsers.add_parser(
         "regress", help="fit recordings with known answers and check them against tolerances",
         description="Regression test of the identification on recordings with a *.truth.json "
         "or *.expected.json, fitted by the default path (no inertias given). Default "
-        "tolerances: k 1%%, c 5%%, backlash/freeplay 5%% or 0.002 rad, slip_torque and "
-        "breakaway_torque 3%%, I1/I2 5%%, k1 10%%, natural frequency fn 1%%; an expected file "
+        "tolerances: k 1%, c 5%, backlash/freeplay 5% or 0.002 rad, slip_torque and "
+        "breakaway_torque 3%, I1/I2 5%, k1 10%, natural frequency fn 1%; an expected file "
         "stores its own tolerance per value. A recording whose truth has an element the fit "
         "does not model (a Hooke's joint) passes only when the fit reports itself unreliable.")
     p.add_argument("dirs", nargs="+", metavar="DIR", help="folders with the recordings")

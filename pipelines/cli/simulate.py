@@ -72,6 +72,32 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def speed_line(duration: float, wall: float, steps: int, dt: float) -> str:
+    """How fast the simulation ran, in words a user reads at once.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time, s.
+    wall : float
+        Wall time taken, s (including the one-off load of the compiled kernel).
+    steps : int
+        Integration steps taken.
+    dt : float
+        Integration step, s.
+
+    Examples
+    --------
+    >>> speed_line(20.0, 0.6, 200000, 1e-4)[:40]
+    'simulated 20 s in 0.60 s (33× real time,'
+    """
+    ratio = duration / max(wall, 1e-9)
+    pace = (f"{ratio:.0f}× real time" if ratio >= 10 else f"{ratio:.2g}× real time"
+            if ratio >= 1 else f"{1 / ratio:.2g}× slower than real time")
+    return (f"simulated {duration:g} s in {wall:.2f} s ({pace}, kernel load included); "
+            f"{steps:,} steps of {dt:.3g} s")
+
+
 def _format(out: Path, force_csv: bool) -> str:
     if force_csv:
         return "csv"
@@ -115,8 +141,7 @@ def run(args: argparse.Namespace) -> int:
     shaft = d.shafts[d.measured_shaft].name
     print(f"{cfg.name} ({cfg.source}): {d.n} inertias, {len(cfg.excitation)} excitation "
           f"source(s), {args.duration:g} s")
-    print(f"steps {res.steps}, step {res.dt:.3g} s, wall time {wall:.3f} s incl. JIT load "
-          f"({res.steps / max(wall, 1e-9):.3g} steps/s)")
+    print(speed_line(args.duration, wall, res.steps, res.dt))
     print(f"torque on shaft {shaft!r}: min {tq.min():.1f}, mean {tq.mean():.1f}, "
           f"max {tq.max():.1f} N·m")
     print(f"wrote {len(frame)} rows x {frame.shape[1]} columns to {out} ({fmt})")

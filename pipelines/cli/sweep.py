@@ -2,7 +2,9 @@
 
 The machine load is ``T0 + T·cos(2π f t)`` and the engine torque ``T0``; each frequency is
 simulated to steady state and the amplitudes of machine speed, twist rate, shaft torque and
-twist are reported, sweeping up, down, both (in parallel) or every frequency independently.
+twist are reported (the console's peaks and the plot show the twist-rate amplitude φ',
+half the peak-to-peak of ω_in − ω_out), sweeping up, down, both (in parallel) or every
+frequency independently.
 """
 
 from __future__ import annotations
@@ -16,6 +18,11 @@ from typing import Any
 
 from pipelines.cli.modal import config_spec
 from sim.errors import ConfigError
+
+#: what the console's "peak twist-rate amplitude" and the plot's y axis show: the column
+#: ``twist_rate_amp`` of :class:`sim.frequency.SweepResult`, half the peak-to-peak of
+#: ω_in − ω_out (the machine speed relative to the governed engine, φ' of eq. 14)
+TWIST_RATE_LABEL = "twist-rate amplitude φ' = ω_in − ω_out (rad/s)"
 
 
 def register(subparsers: Any) -> None:
@@ -72,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     for d in df.direction.unique():
         fp, vp = res.peak(d, "twist_rate_amp")
         ft, vt = res.peak(d, "torque_amp")
-        print(f"  {d:<12s} peak twist-rate amplitude {vp:8.4g} rad/s at {fp:6.3f} Hz; "
+        print(f"  {d:<12s} peak twist-rate amplitude φ' {vp:8.4g} rad/s at {fp:6.3f} Hz; "
               f"peak torque amplitude {vt:8.4g} N·m at {ft:6.3f} Hz")
     ilin = int(np.argmax(np.abs(lin.torque)))
     print(f"  linear model peak torque amplitude {args.amplitude * abs(lin.torque[ilin]):8.4g}"
@@ -89,6 +96,6 @@ def run(args: argparse.Namespace) -> int:
         from pipelines.plots.sweep import plot_sweeps
 
         plot_sweeps({cfg.name: df}, args.plot, title=f"{cfg.name}: stepped sine",
-                    ylabel="machine speed variation φ' (rad/s)",
+                    column="twist_rate_amp", ylabel=TWIST_RATE_LABEL,
                     logx=not args.linear_spacing)
     return 0

@@ -13,13 +13,29 @@ from sim.fleet import CampbellResult
 from sim.units import RAD_S_TO_RPM
 
 
+def margin_label(margin: float, mode: int, n_modes: int) -> str:
+    """Legend text of the margin-widened band of mode ``mode`` (0-based).
+
+    Parameters
+    ----------
+    margin : float
+        Relative margin on each side of the band (0.1: ±10 %).
+    mode : int
+        Mode index, from 0.
+    n_modes : int
+        Modes drawn (the mode is named only when there are several).
+    """
+    which = f"mode {mode + 1}'s band" if n_modes > 1 else "the band"
+    return f"±{100 * margin:.3g} % margin around {which}"
+
+
 def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
                   title: str | None = None, dpi: int = 120) -> Path:
     """Write the interference diagram of ``result`` to ``path`` (PNG) and return the path.
 
-    Bands are shaded per mode (the margin-widened band lighter), the nominal natural
-    frequency dashed, each order line drawn as f = order·n/60, the operating speeds shaded
-    and every crossing inside them marked.
+    Bands are shaded per mode (the margin-widened band lighter, with its own legend entry),
+    the nominal natural frequency dashed, each order line drawn as f = order·n/60, the
+    operating speeds shaded and every crossing inside them marked.
     """
     import matplotlib
 
@@ -42,7 +58,9 @@ def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
     for m in range(band.n_modes):
         lo, hi = float(band.low[m]), float(band.high[m])
         c = colours[m % len(colours)]
-        ax.axhspan(lo * (1 - result.margin), hi * (1 + result.margin), color=c, alpha=0.12)
+        if result.margin > 0:
+            ax.axhspan(lo * (1 - result.margin), hi * (1 + result.margin), color=c, alpha=0.12,
+                       label=margin_label(result.margin, m, band.n_modes))
         ax.axhspan(lo, hi, color=c, alpha=0.3, label=f"mode {m + 1}: {lo:.2f}-{hi:.2f} Hz")
         ax.axhline(band.nominal.natural_frequencies[m], color=c, ls="--", lw=1)
         f_top = max(f_top, hi * (1 + result.margin))

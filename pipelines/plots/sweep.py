@@ -12,7 +12,8 @@ import pandas as pd  # noqa: E402
 
 
 def plot_sweeps(curves: dict[str, pd.DataFrame], path: str | Path, *,
-                column: str = "twist_rate_amp", ylabel: str = "speed variation (rad/s)",
+                column: str = "twist_rate_amp",
+                ylabel: str = "twist-rate amplitude φ' = ω_in − ω_out (rad/s)",
                 title: str = "", logx: bool = True, logy: bool = True,
                 x: str = "frequency_hz", xlabel: str = "disturbing frequency Ω (Hz)") -> Path:
     """Plot one column of several sweep tables against frequency and save a PNG.
@@ -24,6 +25,8 @@ def plot_sweeps(curves: dict[str, pd.DataFrame], path: str | Path, *,
         ``direction`` column are drawn per direction (up solid, down dashed).
     path : str or Path
         Output PNG file.
+    column : str
+        The frame column drawn (default ``twist_rate_amp``, rad/s); ``ylabel`` must name it.
     """
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=110)
     for label, df in curves.items():

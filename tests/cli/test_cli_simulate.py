@@ -48,7 +48,7 @@ def test_given_step(tmp_path, capsys):
     code, stdout, stderr = run(capsys, "table1-1000", "--duration", "0.2", "--out", str(out),
                                "--dt", "1e-4")
     assert code == 0, stderr
-    assert "steps 2000" in stdout and "step 0.0001 s" in stdout
+    assert "2,000 steps of 0.0001 s" in stdout and "× real time" in stdout
 
 
 def _bad_file(tmp_path, old: str, new: str) -> str:
