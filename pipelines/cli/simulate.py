@@ -1,7 +1,10 @@
 """``ptoid simulate CONFIG --duration S --out FILE``: simulate a driveline, write the result.
 
-CONFIG is a preset name or a TOML driveline file (:func:`pipelines.config.load_config`);
-the driveline is simulated under its own ``[[excitation]]``.
+CONFIG (or ``--preset NAME``) is a preset name or a TOML driveline file
+(:func:`pipelines.config.load_config`); the driveline is simulated under its own
+``[[excitation]]``. ``ptoid simulate --preset NAME --dump-config [FILE]`` writes the preset as
+a TOML driveline file to edit (stdout without FILE); ``ptoid simulate FILE`` gives the same
+simulation as the preset.
 
 - ``.parquet`` / ``.csv`` (``--csv`` forces CSV): the full result frame
   (:func:`sim.simulate.simulate`, SI units, canonical columns), as before; with
@@ -41,13 +44,19 @@ def register(subparsers: Any) -> None:
         "data/dbc/ptoid_synthetic.dbc) or .mcap (JSON topics), with FILE.truth.json and "
         "FILE.signals.toml beside it.",
     )
-    p.add_argument("config", metavar="CONFIG",
+    p.add_argument("config", metavar="CONFIG", nargs="?",
                    help="preset name (table1-540, table1-1000, mower-fleet, front-rear) or "
                    "path of a TOML driveline file")
-    p.add_argument("--duration", type=float, required=True, metavar="S",
-                   help="simulated time, s")
-    p.add_argument("--out", required=True, metavar="FILE",
-                   help="output file: .parquet (or .pq), .csv, .blf, .asc, .log or .mcap")
+    p.add_argument("--preset", metavar="NAME", help="built-in driveline (instead of CONFIG)")
+    p.add_argument("--dump-config", nargs="?", const="-", metavar="FILE",
+                   help="write the driveline (a preset's TOML, with its excitation and fleet "
+                   "ranges) to FILE, or to stdout without FILE, and stop: a file to edit and "
+                   "run with `ptoid simulate FILE`")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="simulated time, s (required unless --dump-config)")
+    p.add_argument("--out", metavar="FILE",
+                   help="output file: .parquet (or .pq), .csv, .blf, .asc, .log or .mcap "
+                   "(required unless --dump-config)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="output sample rate of the frame, Hz (default 1000); for recordings "
                    "the rate of the underlying simulation (default 10000)")
@@ -108,11 +117,72 @@ def _format(out: Path, force_csv: bool) -> str:
     return fmt
 
 
+def dump_text(spec: str) -> str:
+    """The TOML text of a driveline to start one's own file from.
+
+    Parameters
+    ----------
+    spec : str
+        A preset name (its TOML with a header saying how to run it) or the path of a TOML
+        driveline file (its text as it is, after checking that it loads).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown preset or a file that does not load.
+    """
+    from pipelines.config import load_config
+    from sim.presets import preset_names, preset_toml
+
+    cfg = load_config(spec)  # validates a file; names the presets for an unknown name
+    if spec in preset_names():
+        return (f"# ptoid driveline file, written from the preset {spec!r} by\n"
+                f"#   ptoid simulate --preset {spec} --dump-config FILE\n"
+                "# Edit it and run: ptoid simulate FILE --duration 20 --out run.parquet\n"
+                "# (SI units, or _deg/_rpm/_kNm suffixed keys; schema: docs/driveline-toml.md)"
+                "\n\n" + preset_toml(spec))
+    return Path(cfg.source).read_text(encoding="utf-8")
+
+
+def _dump(args: argparse.Namespace, spec: str) -> int:
+    given = [f"--{n}" for n in ("duration", "out", "rate", "dt") if getattr(args, n)
+             is not None]
+    if given:
+        raise ConfigError(f"writes the driveline file and stops; {', '.join(given)} go with "
+                          "the run that follows: ptoid simulate FILE --duration S --out FILE",
+                          field="--dump-config")
+    text = dump_text(spec)
+    if args.dump_config == "-":
+        print(text, end="")
+        return 0
+    dest = Path(args.dump_config)
+    if dest.exists():
+        raise ConfigError("exists; give a new file name (nothing is overwritten)",
+                          source=str(dest))
+    if not dest.parent.exists():
+        raise ConfigError(f"output directory {str(dest.parent)!r} does not exist",
+                          field="--dump-config")
+    from pipelines.atomic import write_text
+
+    write_text(dest, text)
+    print(f"wrote {dest} (driveline {spec!r}); run it with: ptoid simulate {dest} "
+          "--duration 20 --out run.parquet")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid simulate``."""
+    from pipelines.cli.modal import config_spec
     from pipelines.config import load_config
     from sim.simulate import simulate
 
+    spec = config_spec(args)
+    if args.dump_config is not None:
+        return _dump(args, spec)
+    for name in ("duration", "out"):
+        if getattr(args, name) is None:
+            raise ConfigError("is required (or --dump-config to write the driveline file)",
+                              field=f"--{name}")
     out = Path(args.out)
     fmt = _format(out, args.csv)
     if not out.parent.exists():
@@ -123,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None and not (math.isfinite(v) and v > 0):
             raise ConfigError(f"must be a positive number of {'Hz' if name == 'rate' else 's'}"
                               f", found {v}", field=f"--{name}")
-    cfg = load_config(args.config)
+    cfg = load_config(spec)
     if fmt in RECORDING_FORMATS or args.recording:
         return _run_recording(args, cfg, out, fmt)
     if args.rate is None:

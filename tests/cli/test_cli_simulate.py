@@ -102,7 +102,6 @@ def test_missing_output_directory(tmp_path, capsys):
 
 
 def test_duration_is_required(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["simulate", "table1-540", "--out", "x.parquet"])
-    assert info.value.code == 2
-    assert "--duration" in capsys.readouterr().err
+    # not an argparse requirement any more (--dump-config needs neither): a one-line error
+    assert main(["simulate", "table1-540", "--out", "x.parquet"]) == 2
+    assert "error: --duration: is required" in capsys.readouterr().err
