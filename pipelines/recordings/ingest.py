@@ -28,6 +28,7 @@ from pipelines.recordings.io.frames import (
 )
 from pipelines.recordings.resample import (
     LinearPlan,
+    TimeCheck,
     anti_alias,
     check_times,
     clean_order,
@@ -244,6 +245,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     series, rep, unknown, absolute = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
     prepared: list[_Prepared] = []
+    # the channels of one CAN message share their time array, hence its checks
+    checked: list[tuple[np.ndarray, TimeCheck]] = []
     for ch in smap.channels.values():
         if ch.source not in series:
             raise ConfigError(f"the reader returned no source {ch.source!r}",
@@ -274,7 +277,10 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
             raise RecordingError(f"{p}: source {ch.source!r} (channel {ch.name!r}) has "
                                  f"{t.size} sample(s); at least two are needed")
         factor = ch.si_factor(s.unit)
-        checks = check_times(t)
+        checks = next((c for tc, c in checked if tc is t), None)
+        if checks is None:
+            checks = check_times(t)
+            checked.append((t, checks))
         if checks.non_monotonic or checks.duplicates:
             warnings.append(f"{ch.name}: {checks.non_monotonic} non-monotonic step(s) and "
                             f"{checks.duplicates} duplicate timestamp(s) in {ch.source!r}; "
@@ -283,7 +289,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
             warnings.append(f"{ch.name}: {checks.clock_jumps} clock jump(s) (steps over 20 "
                             f"median intervals, longest {checks.longest_gap_ns / 1e9:.3f} s); "
                             "the gaps stay NaN")
-        t, v = clean_order(t, v * factor)
+        t, v = clean_order(t, v * factor, checks)
         na = int(np.count_nonzero(np.asarray(flag) == FLAG_NOT_AVAILABLE)) if flag is not None \
             else 0
         er = int(np.count_nonzero(np.asarray(flag) == FLAG_ERROR)) if flag is not None else 0

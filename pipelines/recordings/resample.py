@@ -60,14 +60,18 @@ def check_times(t: np.ndarray) -> TimeCheck:
                      int(pos.max()) if pos.size else 0, int(t.min()), int(t.max()))
 
 
-def clean_order(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def clean_order(t: np.ndarray, v: np.ndarray, checks: TimeCheck | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Stable time order with duplicate timestamps reduced to their first sample.
 
     The caller reports what :func:`check_times` found; this only makes the samples usable.
+    ``checks``, :func:`check_times` of these ``t`` when known, saves looking again.
     """
     t = np.asarray(t, dtype=np.int64)
     v = np.asarray(v, dtype=float)
-    if t.size > 1 and np.any(np.diff(t) <= 0):
+    unordered = (checks.non_monotonic or checks.duplicates if checks is not None
+                 else np.any(np.diff(t) <= 0))
+    if t.size > 1 and unordered:
         order = np.argsort(t, kind="stable")
         t, v = t[order], v[order]
         keep = np.ones(t.size, dtype=bool)

@@ -25,9 +25,9 @@ _PANDAS_TYPES = {"float64": ("float64", "float64"), "bool": ("bool", "bool"),
 
 def pandas_version() -> str:
     """The installed pandas' version, read from its metadata (pandas is not imported)."""
-    from importlib.metadata import version
+    from pipelines.recordings._versions import installed_version
 
-    return version("pandas")
+    return installed_version("pandas")
 
 
 def pandas_metadata(columns: Mapping[str, np.ndarray], attrs: Mapping[str, Any],

@@ -50,3 +50,20 @@ def test_shared_plan_equals_the_reference(seed: int) -> None:
             got, valid = resample(t, v, g, max_gap=gap, plan=p)
             assert np.array_equal(got, want, equal_nan=True)
             assert np.array_equal(valid, np.isfinite(want))
+
+
+@pytest.mark.parametrize("kind", ["ordered", "duplicates", "backwards"])
+def test_clean_order_with_the_checks_is_the_same(kind: str) -> None:
+    from pipelines.recordings.resample import check_times, clean_order
+
+    rng = np.random.default_rng(1)
+    t = np.cumsum(rng.integers(1, 1000, 500)).astype(np.int64)
+    if kind == "duplicates":
+        t[100] = t[99]
+    elif kind == "backwards":
+        t[200], t[201] = t[201], t[200]
+    v = rng.normal(size=t.size)
+    a = clean_order(t, v)
+    b = clean_order(t, v, check_times(t))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert (a[0] is t) == (kind == "ordered")

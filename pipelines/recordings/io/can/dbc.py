@@ -227,12 +227,9 @@ def plan_cache_dir() -> Path | None:
 
 
 def _cantools_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+    from pipelines.recordings._versions import installed_version
 
-    try:
-        return version("cantools")
-    except PackageNotFoundError:  # pragma: no cover - cantools is a dependency
-        return "?"
+    return installed_version("cantools")  # a dependency: always installed
 
 
 def _plan_key(raw: bytes, fmt: str | None, strict: bool) -> str:
