@@ -29,20 +29,8 @@ from numba import njit
 
 from ident.laws import engagement_memory
 from ident.models import Candidate, candidate
+from ident.noise import noise_scale as noise_scale  # the noise SD, here for the estimators
 from ident.twist import TwistRecord
-
-
-def noise_scale(x: np.ndarray) -> float:
-    """Noise standard deviation of a sampled signal from its second differences (robust MAD).
-
-    White noise of standard deviation σ gives second differences of standard deviation
-    σ·√6; a smooth signal sampled fast adds little to them.
-    """
-    if x.size < 5:
-        return 0.0
-    d2 = np.diff(x, 2)
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return 1.4826 * mad / np.sqrt(6.0)
 
 
 def normal_lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -44,11 +44,14 @@ DEFAULT_M: tuple[float, ...] = (3.0, 5.0, 8.0)
 
 @dataclass
 class FatigueSummary:
-    """Rainflow cycles of the torque and their summary (``summary`` is JSON-ready)."""
+    """Rainflow cycles of the torque and their summary (``summary`` is JSON-ready);
+    ``gate``: the hysteresis gate the count used, with where it came from (None: a gate
+    given by the caller)."""
 
     cycles: F.Cycles
     summary: dict[str, Any]
     warnings: list[str]
+    gate: F.Gate | None = None
 
 
 @dataclass
@@ -240,19 +243,27 @@ def fit_row(fit: FitResult | None, data_estimate: dict[str, Any] | None = None,
 
 def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
                     m: tuple[float, ...] = DEFAULT_M, sn: str | None = None,
-                    bins: int = 32) -> FatigueSummary:
+                    bins: int = 32, hysteresis: float | str = "auto") -> FatigueSummary:
     """Rainflow-count ``channel`` (ASTM, half residue, NaN runs split) with the DEL at
     ``n_eq`` = duration in s (1 Hz DEL, as ``ptoid fatigue``) and, given an S-N curve TOML
-    (``ptoid fatigue --sn`` format), Miner damage."""
+    (``ptoid fatigue --sn`` format), Miner damage.
+
+    ``hysteresis``: the gate in N·m, or ``"auto"`` (default) for the channel's own noise
+    gate (:func:`ident.fatigue.noise_gate`: 6 × its measured noise SD, at least twice its
+    resolution); 0 counts every reversal.
+    """
     from ident import fatigue as F
     from pipelines.fatigue_files import load_sn_curve, miner_damage_of
 
     torque = table[channel].to_numpy(dtype=float)
     time = table["time"].to_numpy(dtype=float)
+    gate = F.noise_gate(torque) if hysteresis == "auto" else None
+    h = gate.hysteresis if gate is not None else float(hysteresis)
     notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", F.FatigueWarning)
-        cycles = F.rainflow(torque, time, method="astm", residue="half", nan_policy="split")
+        cycles = F.rainflow(torque, time, method="astm", residue="half", nan_policy="split",
+                            hysteresis=h)
     notes += [f"fatigue: {w.message}" for w in caught if issubclass(w.category,
                                                                     F.FatigueWarning)]
     duration = float(time[-1] - time[0]) if time.size > 1 else 0.0
@@ -262,6 +273,10 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
     out: dict[str, Any] = {
         "channel": channel, "unit": "N*m", "method": "astm", "residue_policy": "half",
         "nan_policy": "split", "n_samples": int(torque.size), "duration_s": duration,
+        "hysteresis_Nm": h,
+        "gate": gate.to_dict() if gate is not None else None,
+        "gate_note": gate.describe() if gate is not None else f"hysteresis gate {h:g} N·m "
+        "(given)",
         "n_cycle_records": len(cycles), "total_count": float(cycles.total_count),
         "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
         "del": {"n_eq": neq, "ranges": True,
@@ -275,4 +290,4 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
         curve, dmg = load_sn_curve(sn)
         out["damage"] = miner_damage_of(cycles, curve, dmg, str(sn))
         out["sn_curve"] = str(sn)
-    return FatigueSummary(cycles, out, notes)
+    return FatigueSummary(cycles, out, notes, gate)

@@ -32,6 +32,10 @@ def load_sn_curve(path: str) -> tuple[F.SNCurve, dict[str, Any]]:
     unknown = set(dmg) - {"miner", "mean_stress", "ultimate", "symmetric"}
     if unknown:
         raise FatigueInputError(f"{p} [damage]: unknown key(s) {sorted(unknown)}")
+    try:  # a Miner rule and the curve's own branch below the knee contradict each other
+        curve.cycles_to_failure([curve.s_knee], dmg.get("miner"))
+    except ValueError as exc:
+        raise FatigueInputError(f"{p}: {exc}") from None
     return curve, dmg
 
 

@@ -13,6 +13,7 @@ from .damage import (
     mean_stress_correction,
     miner_damage,
 )
+from .gate import Gate, noise_gate
 from .matrix import (
     RainflowMatrix,
     RangeHistogram,
@@ -29,6 +30,7 @@ __all__ = [
     "Cycles",
     "Damage",
     "FatigueWarning",
+    "Gate",
     "LevelCounts",
     "MinMax",
     "RainflowCounter",
@@ -44,6 +46,7 @@ __all__ = [
     "mean_stress_correction",
     "min_max",
     "miner_damage",
+    "noise_gate",
     "peak_counts",
     "rainflow",
     "range_histogram",

@@ -42,6 +42,9 @@ from .matrix import bin_index
 from .result import Cycles
 
 MINER_RULES = (None, "original", "elementary", "haibach")
+#: what each Miner rule puts below the knee
+_RULE = {"original": "no damage below the knee", "elementary": "the slope k1 on, no cut-off",
+         "haibach": "the slope 2·k1 − 1, no cut-off"}
 MEAN_STRESS = ("goodman", "gerber", "swt")
 
 
@@ -123,6 +126,14 @@ class SNCurve:
         """Cycles to failure N at torque ``s`` (N·m, the curve's ``quantity``); inf = no damage."""
         if miner not in MINER_RULES:
             raise ValueError(f"miner must be one of {MINER_RULES}; got {miner!r}")
+        if miner is not None and (self.k2 is not None or self.s_cutoff is not None):
+            given = ", ".join(f"{n} = {v:g}" for n, v in (("k2", self.k2),
+                                                           ("s_cutoff", self.s_cutoff))
+                              if v is not None)
+            raise ValueError(
+                f"miner = {miner!r} replaces the curve below the knee ({_RULE[miner]}), so "
+                f"the curve's {given} would be ignored: remove {given.split(' =')[0]} from "
+                "the curve, or omit miner to use the curve as stated")
         s = np.asarray(s, dtype=float)
         k2 = self.k2 if self.k2 is not None else self.k1
         cutoff = self.s_cutoff or 0.0

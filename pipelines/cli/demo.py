@@ -69,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
           f"{len(rec.frames()):,} CAN frames through data/dbc/ptoid_synthetic.dbc)")
     res = make_report(blf, Path(str(blf) + ".signals.toml"), out / "report", driveline=d)
     print(res.key_numbers())
+    if res.fatigue.get("gate_note"):
+        print(f"  cycles counted with the {res.fatigue['gate_note']}")
     if res.fit is not None and "k" in res.fit.parameters:
         k_fit = res.fit.value("k")
         print(f"  fitted k is {100 * (k_fit / s.k - 1):+.2f} % from the truth; backlash in "

@@ -5,13 +5,17 @@ Usage::
     ptoid fatigue INPUT [--signals MAP] [--channel torque] [--hysteresis H]
                   [--levels K | --resolution R] [--m 3,5,8]
                   [--neq N] [--method astm|fourpoint] [--residue half|full|repeated|discard]
-                  [--nan raise|split] [--sn CURVE.toml] --json out.json [--csv cycles.csv]
+                  [--nan split|raise] [--sn CURVE.toml] [--json out.json] [--csv cycles.csv]
                   [--plot F.png]
 
 INPUT is a ``.csv`` or ``.parquet`` table with a ``time`` column (s) and the torque channel
 (N·m), or a CAN/MCAP recording read through its channel map (``--signals``, default the
 sidecar ``RECORDING.signals.toml``; :func:`pipelines.analyse.read`). The channel's leading
-and trailing NaN are left out (``trimmed_samples`` in the JSON).
+and trailing NaN are left out (``trimmed_samples`` in the JSON); NaN runs inside split the
+record into segments counted separately (``--nan raise`` makes them an error), as the
+report does. The default hysteresis gate is the channel's own noise gate
+(:func:`ident.fatigue.noise_gate`: 6 × its measured noise SD, at least twice its resolution),
+stated in the output; ``--hysteresis 0`` counts every reversal.
 
 S-N curve TOML (``--sn``)::
 
@@ -25,7 +29,8 @@ S-N curve TOML (``--sn``)::
     s_cutoff = 900.0              # optional: no damage below this torque, N·m
 
     [damage]                      # optional table
-    miner = "haibach"             # optional: "original" | "elementary" | "haibach"
+    miner = "haibach"             # optional: "original" | "elementary" | "haibach"; a rule
+                                  # replaces the curve below the knee: not with k2, s_cutoff
     mean_stress = "goodman"       # optional: "goodman" | "gerber" | "swt"
     ultimate = 12000.0            # ultimate torque, N·m (goodman, gerber)
     symmetric = true              # optional: correct on |mean| (torsion)
@@ -56,8 +61,9 @@ def register(subparsers: Any) -> None:
                    help="channel map of a CAN/MCAP recording (default: RECORDING.signals.toml "
                    "beside the recording)")
     p.add_argument("--channel", default="torque", help="torque column, N·m (default: torque)")
-    p.add_argument("--hysteresis", type=float, default=0.0, metavar="H",
-                   help="hysteresis gate, N·m (default 0)")
+    p.add_argument("--hysteresis", type=float, default=None, metavar="H",
+                   help="hysteresis gate, N·m (default: the channel's noise gate, 6 x its "
+                        "noise SD measured from the record; 0 counts every reversal)")
     quant = p.add_mutually_exclusive_group()
     quant.add_argument("--levels", type=int, default=None, metavar="K",
                        help="quantise into fatpack's K classes over [min, max] first "
@@ -70,11 +76,12 @@ def register(subparsers: Any) -> None:
                    help="equivalent cycle count for the DEL (default: duration in s, 1 Hz DEL)")
     p.add_argument("--method", choices=("astm", "fourpoint"), default="astm")
     p.add_argument("--residue", choices=("half", "full", "repeated", "discard"), default="half")
-    p.add_argument("--nan", choices=("raise", "split"), default="raise",
-                   help="NaN samples: error (default) or count the finite segments separately")
+    p.add_argument("--nan", choices=("split", "raise"), default="split",
+                   help="NaN runs inside the record: count the finite segments separately "
+                        "(default, as the report) or stop with an error")
     p.add_argument("--bins", type=int, default=32, help="bins of histogram and matrix")
     p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve for Miner damage")
-    p.add_argument("--json", required=True, metavar="OUT.json", help="report file")
+    p.add_argument("--json", metavar="OUT.json", help="write the full report as JSON")
     p.add_argument("--csv", metavar="CYCLES.csv", help="write one row per cycle")
     p.add_argument("--plot", metavar="F.png", help="histogram, matrix and level crossings")
     p.set_defaults(func=run)
@@ -133,11 +140,16 @@ def run(args: argparse.Namespace) -> int:
         time = None if time is None else time[head:time.size - tail]
     if torque.size == 0:
         raise FatigueInputError(f"{path.name}: channel {args.channel!r} has no samples")
+    if args.hysteresis is not None and not (np.isfinite(args.hysteresis)
+                                            and args.hysteresis >= 0):
+        raise FatigueInputError(f"--hysteresis must be a number ≥ 0 N·m; got {args.hysteresis}")
+    gate = F.noise_gate(torque) if args.hysteresis is None else None
+    hyst = gate.hysteresis if gate is not None else float(args.hysteresis)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", F.FatigueWarning)
             cycles = F.rainflow(torque, time, method=args.method, residue=args.residue,
-                                hysteresis=args.hysteresis, nan_policy=args.nan,
+                                hysteresis=hyst, nan_policy=args.nan,
                                 levels=args.levels, resolution=args.resolution)
     except F.FatigueWarning as w:
         raise FatigueInputError(
@@ -155,7 +167,8 @@ def run(args: argparse.Namespace) -> int:
         "n_samples": int(torque.size), "duration_s": duration,
         "trimmed_samples": {"start": head, "end": tail},
         "method": args.method, "residue_policy": args.residue,
-        "hysteresis_Nm": args.hysteresis, "nan_policy": args.nan,
+        "hysteresis_Nm": hyst, "gate": gate.to_dict() if gate is not None else None,
+        "nan_policy": args.nan,
         "levels": args.levels, "resolution_Nm": args.resolution,
         "n_cycle_records": len(cycles), "total_count": cycles.total_count,
         "max_range_Nm": float(cycles.range.max()) if len(cycles) else 0.0,
@@ -166,11 +179,47 @@ def run(args: argparse.Namespace) -> int:
     }
     if curve is not None:
         report["damage"] = miner_damage_of(cycles, curve, dmg, str(args.sn))
-    Path(args.json).write_text(json.dumps(report, indent=2))
+    if args.json:
+        from pipelines.atomic import write_text
+
+        write_text(args.json, json.dumps(report, indent=2))
     if args.csv:
         cycles.to_frame().to_csv(args.csv, index=False)
     if args.plot:
         plot_fatigue(args.plot, cycles, args.bins)
-    dtxt = ", ".join(f"m={m:g}: {v:.4g} N·m" for m, v in zip(ms, dels, strict=True))
-    print(f"{path.name}: {cycles.total_count:g} cycles, DEL (n_eq={neq:g}) {dtxt}")
+    _print_summary(path, report, gate, hyst, segments=_segments(torque))
     return 0
+
+
+def _segments(torque: np.ndarray) -> int:
+    """Finite runs of the channel (NaN runs split the count into segments)."""
+    import numpy as np
+
+    fin = np.isfinite(torque)
+    return int(np.count_nonzero(fin[1:] & ~fin[:-1]) + (1 if fin.size and fin[0] else 0))
+
+
+def _print_summary(path: Path, report: dict[str, Any], gate: Any, hyst: float,
+                   segments: int) -> None:
+    """The console summary: counts, the gate and where it came from, DEL and damage."""
+    dur = report["duration_s"]
+    head = (f"{path.name}: {report['channel']}, {report['n_samples']:,} samples"
+            + (f" over {dur:.4g} s" if dur else "")
+            + (f" in {segments} segments (NaN runs split the record)" if segments > 1 else ""))
+    print(head)
+    print(f"  {report['total_count']:g} cycles, max range {report['max_range_Nm']:.4g} N·m")
+    print("  " + (gate.describe() if gate is not None else
+                  f"hysteresis gate {hyst:g} N·m (--hysteresis)"
+                  + (": every reversal counted" if hyst == 0 else "")))
+    dels = report["del"]["values_Nm"]
+    print(f"  DEL (n_eq = {report['del']['n_eq']:g}): "
+          + ", ".join(f"{k}: {v:.4g} N·m" for k, v in dels.items()))
+    d = report.get("damage")
+    if d is not None:
+        total = d.get("total")
+        life = (f", life {1.0 / total:.3g} × this record" if total else "")
+        rule = f"Miner rule {d['miner']}" if d.get("miner") else "the S-N curve as stated"
+        print(f"  Miner damage {total:.3g} ({rule}{life})")
+    tr = report["trimmed_samples"]
+    if tr["start"] or tr["end"]:
+        print(f"  left out: {tr['start']} leading and {tr['end']} trailing NaN sample(s)")

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ident import fatigue as F
 from pipelines.cli.main import main
@@ -22,7 +23,10 @@ def test_fatigue_of_a_blf_equals_counting_the_ingested_torque(tmp_path) -> None:
     data = json.loads(out.read_text())
     tq = ingest(rec, smap).table.torque.to_numpy()
     tq = tq[np.isfinite(tq)]  # the ends where a channel has not started are NaN
-    ref = F.rainflow(tq)
+    gate = F.noise_gate(tq)  # the default: the channel's own noise gate, stated
+    assert data["gate"]["hysteresis"] == pytest.approx(gate.hysteresis, rel=1e-12)
+    ref = F.rainflow(tq, hysteresis=gate.hysteresis)
     assert data["total_count"] == float(np.sum(ref.count))
+    assert 5 <= data["total_count"] <= 20  # a 3 s record of a few load cycles
     assert data["max_range_Nm"] == float(np.max(tq) - np.min(tq))  # largest range = max − min
     assert data["n_samples"] == tq.size

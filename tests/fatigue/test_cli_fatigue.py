@@ -31,7 +31,10 @@ def test_report_matches_library(table, name):
                "--plot", str(d / "f.png"), "--m", "3,5", "--sn", str(sn)])
     assert rc == 0
     rep = json.loads(out.read_text())
-    c = F.rainflow(tq, np.arange(4000) * 1e-3)
+    # the default gate is the channel's noise gate, stated in the report
+    gate = F.noise_gate(tq)
+    assert rep["hysteresis_Nm"] == pytest.approx(gate.hysteresis, rel=1e-12)
+    c = F.rainflow(tq, np.arange(4000) * 1e-3, hysteresis=gate.hysteresis)
     assert rep["total_count"] == c.total_count
     neq = rep["del"]["n_eq"]
     assert neq == pytest.approx(3.999, rel=1e-12)  # duration in s
@@ -66,11 +69,14 @@ def test_non_numeric_and_constant_channel(tmp_path, capsys):
 
 
 def test_nan_channel(tmp_path, capsys):
-    pd.DataFrame({"time": [0, 1, 2, 3], "torque": [1.0, None, 3, 1]}).to_csv(tmp_path / "n.csv")
-    assert main(["fatigue", str(tmp_path / "n.csv"), "--json", str(tmp_path / "o.json")]) == 2
+    # an interior NaN splits the record (the default, as the report); --nan raise stops
+    pd.DataFrame({"time": [0, 1, 2, 3, 4, 5], "torque": [1.0, 4, None, 3, 1, 5]}).to_csv(
+        tmp_path / "n.csv")
+    assert main(["fatigue", str(tmp_path / "n.csv"), "--nan", "raise", "--json",
+                 str(tmp_path / "o.json")]) == 2
     assert "NaN" in capsys.readouterr().err
-    assert main(["fatigue", str(tmp_path / "n.csv"), "--nan", "split", "--json",
-                 str(tmp_path / "o.json")]) == 0
+    assert main(["fatigue", str(tmp_path / "n.csv"), "--json", str(tmp_path / "o.json")]) == 0
+    assert "in 2 segments (NaN runs split the record)" in capsys.readouterr().out
 
 
 def test_bad_sn_file(table, capsys):

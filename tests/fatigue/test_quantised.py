@@ -213,7 +213,8 @@ def test_cli_levels_and_resolution(tmp_path, capsys):
     for opt, val, kw in (("--levels", "64", {"levels": 64}),
                          ("--resolution", "25", {"resolution": 25.0})):
         out = tmp_path / "o.json"
-        assert main(["fatigue", str(tmp_path / "run.csv"), "--json", str(out), opt, val]) == 0
+        assert main(["fatigue", str(tmp_path / "run.csv"), "--json", str(out), opt, val,
+                     "--hysteresis", "0"]) == 0
         rep = json.loads(out.read_text())
         assert rep["total_count"] == F.rainflow(tq, **kw).total_count
         assert rep["levels"] == kw.get("levels")

@@ -187,8 +187,9 @@ def test_cli_from_writes_result_equal_to_fatigue(tmp_path: Path) -> None:
     lines = (out / "estimates.jsonl").read_text().splitlines()
     assert len(lines) == 6  # every 0.5 s of a 3 s record
     assert json.loads(lines[-1])["status"] == "running"
+    # the monitor counts every reversal (it has no noise gate yet): so does this count
     assert main(["fatigue", str(DATA / name), "--signals", str(_signals(name)), "--nan",
-                 "split", "--json", str(tmp_path / "f.json")]) == 0
+                 "split", "--hysteresis", "0", "--json", str(tmp_path / "f.json")]) == 0
     batch = json.loads((tmp_path / "f.json").read_text())
     assert res["total_count"] == batch["total_count"]
     assert res["n_cycle_records"] == batch["n_cycle_records"]

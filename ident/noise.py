@@ -1,0 +1,62 @@
+"""What a record says about its own noise: the white-noise SD and the quantisation step.
+
+Both are measured from the samples; nothing is assumed about the sensor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def noise_scale(x: np.ndarray) -> float:
+    """Noise standard deviation of a sampled signal from its second differences (robust MAD).
+
+    White noise of standard deviation σ gives second differences of standard deviation
+    σ·√6; a smooth signal sampled fast adds little to them. Units of ``x``; differences
+    across a NaN are left out.
+    """
+    if x.size < 5:
+        return 0.0
+    d2 = np.diff(x, 2)
+    if not np.isfinite(d2).all():
+        d2 = d2[np.isfinite(d2)]
+        if d2.size < 3:
+            return 0.0
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    return 1.4826 * mad / np.sqrt(6.0)
+
+
+def noise_scale3(x: np.ndarray) -> float:
+    """Noise standard deviation from the third differences (robust MAD): white noise of SD
+    σ gives third differences of SD σ·√20. It suppresses a smooth signal more than
+    :func:`noise_scale` does, so the two agree on a record whose sample-to-sample changes
+    are noise, and this one is lower where the signal reaches them."""
+    if x.size < 6:
+        return 0.0
+    d3 = np.diff(x, 3)
+    if not np.isfinite(d3).all():
+        d3 = d3[np.isfinite(d3)]
+        if d3.size < 3:
+            return 0.0
+    mad = float(np.median(np.abs(d3 - np.median(d3))))
+    return 1.4826 * mad / np.sqrt(20.0)
+
+
+def quantisation_step(x: np.ndarray) -> float:
+    """The step of the grid the finite values of ``x`` sit on (a DBC signal's scale, an
+    ADC's LSB), in the units of ``x``; 0 when they sit on none (e.g. values interpolated
+    onto a time grid) or there are fewer than three distinct values.
+
+    The step is the smallest difference of the sorted distinct values, accepted when every
+    difference is a whole multiple of it (to 0.1 % of the step).
+    """
+    v = np.asarray(x, dtype=float)
+    u = np.unique(v[np.isfinite(v)])
+    if u.size < 3:
+        return 0.0
+    d = np.diff(u)
+    q = float(d.min())
+    if not q > 0.0:
+        return 0.0
+    r = d / q
+    return q if bool(np.all(np.abs(r - np.round(r)) < 1e-3)) else 0.0
