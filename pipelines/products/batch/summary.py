@@ -3,9 +3,10 @@
 ``summary.parquet`` / ``summary.csv``: one row per recording (``name``, ``file``,
 ``content_hash``, ``status``, ``error``, the report's summary row — model, ``param_*`` with
 stderr and 95 % interval, natural frequencies, cycles, DEL, damage — the timings and
-``outliers``). ``summary.html``: the parameters and natural frequencies across recordings as
-embedded plots (95 % intervals as error bars), outliers marked, and the table; it opens from
-disk.
+``outliers``). ``summary.html``: a table of the parameters and results across recordings
+(name, meaning, unit, a sparkline with the 95 % intervals, median, range, outliers) and a
+table of the recordings (every value with its interval); structure flags (``param_overrun``)
+and nuisance parameters are not shown; it opens from disk.
 
 Outliers: robust z-score ``0.6745·|x − median| / MAD > 3.5`` (Iglewicz and Hoaglin) over the
 recordings with status ``ok`` (at least 4 values; nothing is flagged when MAD is 0).
@@ -93,89 +94,207 @@ def build_table(records: list[dict[str, Any]]) -> pd.DataFrame:
     return df
 
 
-def _plot_png(df: pd.DataFrame, col: str) -> bytes:
+#: short label, meaning and unit of the summary's non-parameter columns
+QUANTITIES: dict[str, tuple[str, str, str]] = {
+    "fn_model_hz": ("f_n model", "natural frequency of the fitted model", "Hz"),
+    "fn_data_hz": ("f_n data", "natural frequency from the data spectrum", "Hz"),
+    "fn_effective_hz": ("f_n operating point", "resonance of the model at the operating "
+                        "point", "Hz"),
+    "zeta_model": ("ζ model", "damping ratio of the fitted model", ""),
+    "cycles_total": ("cycles", "rainflow cycles of the torque", ""),
+    "max_range_Nm": ("max range", "largest torque range", "N·m"),
+    "del_m3_Nm": ("DEL m=3", "damage-equivalent load, Wöhler exponent 3", "N·m"),
+    "damage": ("damage", "Miner damage", ""),
+}
+
+
+def quantity(col: str) -> tuple[str, str, str]:
+    """``(label, meaning, unit)`` of a summary column: ``param_k`` → ``("k", "shaft
+    stiffness", "N·m/rad")``, ``fn_model_hz`` → ``("f_n model", ..., "Hz")``."""
+    from ident.models import PARAMETERS
+
+    if col.startswith("param_"):
+        name = col[len("param_"):]
+        unit, meaning = PARAMETERS.get(name, ("", ""))
+        return name, meaning, unit
+    return QUANTITIES.get(col, (col, "", ""))
+
+
+def shown_columns(df: pd.DataFrame) -> list[str]:
+    """The columns the page shows across recordings: :func:`checked_columns` without the
+    structure flags (``param_overrun``, ``param_pitch``: 0/1 and 0/∞ switches, not
+    measurements), the twist-reconstruction nuisance parameters and columns that never
+    vary (a fixed parameter)."""
+    from pipelines.products.report.readable import FLAGS, is_nuisance
+
+    out = []
+    for c in checked_columns(df):
+        name = c[len("param_"):] if c.startswith("param_") else ""
+        if name and (name in FLAGS or is_nuisance(name)):
+            continue
+        x = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        x = x[np.isfinite(x)]
+        if name and x.size and np.all(np.isin(x, (0.0, 1.0))):
+            continue  # any other 0/1 flag
+        out.append(c)
+    return out
+
+
+def _sparkline_png(df: pd.DataFrame, col: str) -> bytes:
+    """A sparkline-sized plot (about 240 × 46 px) of one column across the recordings, in
+    the table's row order: values with their 95 % intervals, the median dashed, outliers
+    ringed red; no axes."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    ok = df["status"] == "ok"
+    ok = (df["status"] == "ok").to_numpy() if "status" in df else np.ones(len(df), bool)
     x = np.arange(len(df))
-    y = pd.to_numeric(df[col], errors="coerce").where(ok).to_numpy(dtype=float)
-    fig = Figure(figsize=(max(4.0, min(12.0, 0.25 * len(df) + 3)), 2.6))
+    y = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+    y = np.where(ok, y, np.nan)
+    fig = Figure(figsize=(2.66, 0.52), dpi=90)
     FigureCanvasAgg(fig)
-    ax = fig.subplots()
+    ax = fig.add_axes((0.02, 0.08, 0.96, 0.84))
     lo, hi = f"{col}_ci_low", f"{col}_ci_high"
     if lo in df.columns and hi in df.columns:
         yl = pd.to_numeric(df[lo], errors="coerce").to_numpy(dtype=float)
         yh = pd.to_numeric(df[hi], errors="coerce").to_numpy(dtype=float)
-        err = np.vstack([np.clip(y - yl, 0, None), np.clip(yh - y, 0, None)])
-        err = np.where(np.isfinite(err), err, 0.0)
-        ax.errorbar(x, y, yerr=err, fmt="o", ms=4, color="#1f77b4", ecolor="#9ecae1",
-                    label="value, 95 % interval")
-    else:
-        ax.plot(x, y, "o", ms=4, color="#1f77b4", label="value")
-    out = df["outliers"].str.split(",").map(lambda s: col in s).to_numpy(dtype=bool)
-    if out.any():
-        ax.plot(x[out], y[out], "o", ms=9, mfc="none", mec="#d62728", mew=2,
-                label="outlier (robust z > 3.5)")
+        for xi, a, b in zip(x, yl, yh, strict=True):
+            if np.isfinite(a) and np.isfinite(b) and ok[xi]:
+                ax.plot([xi, xi], [a, b], color="#9ecae1", lw=2.5, solid_capstyle="butt")
     fin = y[np.isfinite(y)]
     if fin.size:
-        ax.axhline(float(np.median(fin)), color="0.5", lw=0.8, ls="--", label="median")
-    ax.set_title(col, fontsize=10)
-    ax.set_xticks(x)
-    ax.set_xticklabels([str(n) for n in df["name"]], rotation=70, fontsize=7,
-                       ha="right")
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+        ax.axhline(float(np.median(fin)), color="0.6", lw=0.7, ls="--")
+    ax.plot(x, y, "o", ms=3.5, color="#1f77b4")
+    out = df["outliers"].fillna("").astype(str).str.split(",").map(
+        lambda s: col in s).to_numpy(dtype=bool) if "outliers" in df else np.zeros(len(df), bool)
+    if out.any():
+        ax.plot(x[out], y[out], "o", ms=7, mfc="none", mec="#d62728", mew=1.5)
+    ax.set_xlim(-0.6, max(len(df) - 0.4, 0.6))
+    ax.margins(y=0.3)
+    ax.set_axis_off()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
     return buf.getvalue()
 
 
+def _num(v: Any) -> str:
+    from pipelines.products.report.html import number
+
+    if v is None or isinstance(v, str):
+        return html.escape(str(v or ""))
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return html.escape(str(v))
+    return "" if not math.isfinite(x) and not math.isinf(x) else number(x)
+
+
 def _fmt(v: Any) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
         return ""
-    if isinstance(v, float):
-        return f"{v:.5g}"
-    return html.escape(str(v))
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float | int | np.floating | np.integer):
+        return _num(float(v))
+    from pipelines.products.report.html import tidy
+
+    return html.escape(tidy(str(v)))
+
+
+def _cell(r: pd.Series, col: str) -> str:
+    """A value with its 95 % interval (``4097 [4072, 4122]``), or the value alone."""
+    from pipelines.products.report.html import interval
+
+    v = pd.to_numeric(pd.Series([r.get(col)]), errors="coerce").iloc[0]
+    if not np.isfinite(v):
+        return ""
+    lo = pd.to_numeric(pd.Series([r.get(f"{col}_ci_low")]), errors="coerce").iloc[0]
+    hi = pd.to_numeric(pd.Series([r.get(f"{col}_ci_high")]), errors="coerce").iloc[0]
+    ci = (f" <span class='ci'>{interval(float(lo), float(hi))}</span>"
+          if np.isfinite(lo) and np.isfinite(hi) else "")
+    return _num(float(v)) + ci
+
+
+CSS = ("body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;margin:2em auto;"
+       "max-width:1400px;padding:0 1em;color:#222;line-height:1.35}"
+       "table{border-collapse:collapse;font-size:13px;margin:.5em 0 1.2em}"
+       "td,th{border:1px solid #ddd;padding:3px 7px;text-align:left;vertical-align:middle;"
+       "font-variant-numeric:tabular-nums}th{background:#f4f4f4}td.num{text-align:right;"
+       "white-space:nowrap}td.out{background:#fdd;font-weight:bold}tr.err td{background:#fee}"
+       ".meta{color:#666;font-size:.9em}.ci{color:#666;font-size:.9em}"
+       "td.spark{padding:0 4px}td.spark img{display:block}"
+       ".scroll{overflow-x:auto;max-width:100%}")
 
 
 def render_html(df: pd.DataFrame, *, title: str = "ptoid batch summary",
-                max_plots: int = 12) -> str:
-    """The self-contained summary page (plots embedded as PNG data URIs)."""
-    cols = checked_columns(df)
+                max_plots: int = 24) -> str:
+    """The self-contained summary page (sparklines embedded as PNG data URIs).
+
+    Two tables: the quantities across recordings (one row per parameter or result: name and
+    meaning, unit, a sparkline of the values and their 95 % intervals in recording order,
+    median, range, number of outliers), then the recordings (one row each: status, model,
+    every quantity as value [95 % interval]; outliers red). Structure flags and nuisance
+    parameters are left out (:func:`shown_columns`).
+    """
+    cols = shown_columns(df)
     n_ok = int((df["status"] == "ok").sum()) if len(df) else 0
     n_err = len(df) - n_ok
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-             "</title><style>body{font-family:sans-serif;margin:1.5em}table{border-collapse:"
-             "collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}"
-             "td.out{background:#fdd;font-weight:bold}tr.err td{background:#fee}"
-             "img{display:block;margin:.5em 0}</style></head><body>",
+    okm = (df["status"] == "ok").to_numpy() if len(df) else np.zeros(0, bool)
+    parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>",
              f"<p>{len(df)} recording(s): {n_ok} ok, {n_err} failed. Outliers: robust z-score "
-             f"&gt; {Z_LIMIT} across the recordings that succeeded (red).</p>"]
-    if n_ok:
-        parts.append("<h2>Parameters and natural frequencies across recordings</h2>")
-        for c in cols[:max_plots]:
-            png = base64.b64encode(_plot_png(df, c)).decode("ascii")
-            parts.append(f"<figure id='fig-{html.escape(c)}'><img alt='{html.escape(c)}' "
-                         f"src='data:image/png;base64,{png}'></figure>")
-    show = [c for c in ("name", "status", "model") if c in df.columns] + cols + \
-        [c for c in ("outliers", "error") if c in df.columns]
-    parts.append("<h2>Recordings</h2><table><tr>" +
-                 "".join(f"<th>{html.escape(c)}</th>" for c in show) + "</tr>")
+             f"&gt; {Z_LIMIT} across the recordings that succeeded (red). Values in SI units "
+             "with their 95 % intervals in brackets.</p>"]
+    names = [str(n) for n in df["name"]] if "name" in df else []
+    if n_ok and cols:
+        parts.append("<h2>Parameters and results across recordings</h2>"
+                     f"<p class='meta'>Sparklines: one dot per recording in the order of the "
+                     f"table below ({html.escape(', '.join(names))}); bars: 95 % interval; "
+                     "dashed: median; red ring: outlier.</p>")
+        parts.append("<table id='quantities'><tr><th>quantity</th><th>unit</th>"
+                     "<th>across recordings</th><th>median</th><th>min – max</th>"
+                     "<th>outliers</th></tr>")
+        for k, c in enumerate(cols):
+            name, meaning, unit = quantity(c)
+            x = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+            x = x[okm & np.isfinite(x)]
+            n_out = int(df["outliers"].fillna("").astype(str).str.split(",").map(
+                lambda s, c=c: c in s).sum()) if "outliers" in df else 0
+            span = f"{_num(float(x.min()))} – {_num(float(x.max()))}" if x.size else ""
+            spark = ""
+            if k < max_plots:
+                png = base64.b64encode(_sparkline_png(df, c)).decode("ascii")
+                spark = (f"<img id='fig-{html.escape(c)}' alt='{html.escape(name)} across "
+                         f"recordings' src='data:image/png;base64,{png}'>")
+            parts.append(
+                f"<tr><td><b>{html.escape(name)}</b>"
+                + (f"<br><span class='meta'>{html.escape(meaning)}</span>"
+                   if meaning and meaning != name else "")
+                + f"</td><td>{html.escape(unit)}</td><td class='spark'>{spark}</td>"
+                f"<td class='num'>{_num(float(np.median(x))) if x.size else ''}</td>"
+                f"<td class='num'>{span}</td>"
+                f"<td class='num{' out' if n_out else ''}'>{n_out}</td></tr>")
+        parts.append("</table>")
+    head = ["recording", "status", "model"] + [
+        f"{quantity(c)[0]}" + (f" ({quantity(c)[2]})" if quantity(c)[2] else "") for c in cols
+    ] + ["outliers", "error"]
+    parts.append("<h2>Recordings</h2><div class='scroll'><table id='recordings'><tr>"
+                 + "".join(f"<th>{html.escape(h)}</th>" for h in head) + "</tr>")
     for _, r in df.iterrows():
         flagged = set(str(r.get("outliers") or "").split(","))
         cls = " class='err'" if r.get("status") != "ok" else ""
-        cells = []
-        for c in show:
-            v = r.get(c)
-            if c == "name" and r.get("status") == "ok" and r.get("folder"):
-                link = html.escape(f"{r['folder']}/report.html")
-                cells.append(f"<td><a href='{link}'>{_fmt(v)}</a></td>")
-            else:
-                cells.append(f"<td{' class=out' if c in flagged else ''}>{_fmt(v)}</td>")
+        name = _fmt(r.get("name"))
+        if r.get("status") == "ok" and r.get("folder"):
+            name = f"<a href='{html.escape(str(r['folder']) + '/report.html')}'>{name}</a>"
+        cells = [f"<td>{name}</td>", f"<td>{_fmt(r.get('status'))}</td>",
+                 f"<td>{_fmt(r.get('model'))}</td>"]
+        for c in cols:
+            cells.append(f"<td class={'out' if c in flagged else 'num'}>{_cell(r, c)}</td>")
+        outl = ", ".join(quantity(c)[0] for c in str(r.get("outliers") or "").split(",") if c)
+        cells.append(f"<td>{html.escape(outl)}</td><td>{_fmt(r.get('error'))}</td>")
         parts.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
-    parts.append("</table></body></html>")
+    parts.append("</table></div></body></html>")
     return "\n".join(parts)
 
 

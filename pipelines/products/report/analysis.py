@@ -206,6 +206,14 @@ class Spectra:
     model_frequency: np.ndarray = field(default_factory=lambda: np.empty(0))
     fallback: str | None = None
     data_zeta: float = float("nan")
+    #: the data spectrum for display (:func:`display_spectrum`: longer Welch segments, zero
+    #: padded to a fine grid); the identification's own lines are ``frequency``/``data``
+    display_frequency: np.ndarray = field(default_factory=lambda: np.empty(0))
+    display_data: np.ndarray = field(default_factory=lambda: np.empty(0))
+    display_coherence: np.ndarray | None = None
+    #: grid spacing of the display spectrum (Hz) and its Welch segment length (s)
+    display_resolution: float = float("nan")
+    display_segment_s: float = float("nan")
 
 
 def _raw_spectrum(table: pd.DataFrame) -> Any:
@@ -231,6 +239,62 @@ def _raw_spectrum(table: pd.DataFrame) -> Any:
                             float(f[1] - f[0]))
 
 
+#: the display spectrum's Welch segments aim at this native resolution (Hz) ...
+DISPLAY_NATIVE_HZ = 0.1
+#: ... and are zero padded to a grid at least this fine (Hz)
+DISPLAY_GRID_HZ = 0.02
+
+
+def display_spectrum(table: pd.DataFrame, kind: str
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, float, float]:
+    """The data spectrum for the report's figure, on a fine grid.
+
+    The identification (:mod:`ident.spectral`) averages eight short segments: a robust
+    estimate with a few lines per hertz on a short record. For the eye, this one takes
+    segments as long as the record allows (half of it, or ``1/DISPLAY_NATIVE_HZ`` s, with
+    50 % overlap, Hann window) and zero pads each to a grid of ``DISPLAY_GRID_HZ`` or finer.
+    The same signals as the identification: ``load_torque → torque`` (H1) or the twist rate
+    (else the torque) for the output-only spectrum. Nothing identified comes from it.
+
+    Returns
+    -------
+    frequency (Hz), data (complex H1 or PSD), coherence (H1 only, else None), grid spacing
+    (Hz) and segment length (s); empty arrays when the table has no usable block.
+    """
+    from scipy import signal
+
+    from ident.spectral import finite_block
+
+    empty = (np.empty(0), np.empty(0), None, float("nan"), float("nan"))
+    cols = (["load_torque", "torque"] if kind == "H1" else
+            ["speed_in", "speed_out"] if {"speed_in", "speed_out"} <= set(table.columns)
+            else ["torque"])
+    if not set(cols) <= set(table.columns) or len(table) < 16:
+        return empty
+    try:
+        block = finite_block(table, cols)
+    except IdentificationError:
+        return empty
+    n = block[0].size
+    if n < 16:
+        return empty
+    t = table["time"].to_numpy(dtype=float)
+    fs = float(table.attrs.get("rate_hz") or 1.0 / float(np.median(np.diff(t))))
+    nps = int(min(max(n // 2, min(n, 256)), max(256, round(fs / DISPLAY_NATIVE_HZ)), n))
+    nfft = int(min(2 ** 22, max(nps, 2 ** math.ceil(math.log2(fs / DISPLAY_GRID_HZ)))))
+    kw: dict[str, Any] = {"fs": fs, "nperseg": nps, "nfft": nfft, "window": "hann"}
+    if kind == "H1":
+        x = block[0] - block[0].mean()
+        y = block[1] - block[1].mean()
+        f, pxy = signal.csd(x, y, **kw)
+        _, pxx = signal.welch(x, **kw)
+        _, coh = signal.coherence(x, y, **kw)
+        return f, pxy / np.where(pxx > 0, pxx, np.inf), coh, fs / nfft, nps / fs
+    y = block[0] - block[1] if len(block) == 2 else block[0]
+    f, p = signal.welch(signal.detrend(y), **kw)
+    return f, p, None, fs / nfft, nps / fs
+
+
 def spectra(table: pd.DataFrame, model: Driveline | None) -> Spectra:
     """The data estimate (as :func:`ident.fit.fit` chose it) and the model response."""
     from ident.spectral import h1_modal, output_only
@@ -253,6 +317,7 @@ def spectra(table: pd.DataFrame, model: Driveline | None) -> Spectra:
                 return Spectra("none", np.empty(0), np.empty(0), None, None, float("nan"),
                                None, h1_error)
     f = np.asarray(est.frequency, dtype=float)
+    dfq, dd, dcoh, dres, dseg = display_spectrum(table, est.method)
     resp: np.ndarray | None = None
     fm = np.empty(0)
     mfn: float | None = None
@@ -267,14 +332,18 @@ def spectra(table: pd.DataFrame, model: Driveline | None) -> Spectra:
             resp = np.abs(lr.torque)
         else:
             tw = np.abs(2j * np.pi * fm * lr.twist) ** 2
-            data = np.abs(np.asarray(est.response))
-            j = int(np.argmax(data[1:])) + 1  # scaled to the data's largest line
-            at = float(np.interp(f[j], fm, tw))
+            # scaled to the data's largest line (of the display spectrum when there is one)
+            sf, data = (dfq, np.abs(dd)) if dfq.size > 1 else (f, np.abs(est.response))
+            inside = (sf > 0) & (sf <= float(fm[-1]))
+            j = int(np.flatnonzero(inside)[np.argmax(data[inside])]) if inside.any() else 1
+            at = float(np.interp(sf[j], fm, tw))
             resp = tw * (data[j] / at) if at > 0 else tw
     return Spectra(est.method, f, np.asarray(est.response), resp,
                    None if est.coherence is None else np.asarray(est.coherence),
                    float(est.natural_frequency), mfn, model_frequency=fm, fallback=h1_error,
-                   data_zeta=float(est.damping_ratio))
+                   data_zeta=float(est.damping_ratio), display_frequency=dfq,
+                   display_data=dd, display_coherence=dcoh, display_resolution=dres,
+                   display_segment_s=dseg)
 
 
 # -- fleet band and interference diagram ------------------------------------------------------

@@ -36,6 +36,7 @@ from pipelines.plots import report as G
 from pipelines.products.report import analysis as A
 from pipelines.products.report import html as H
 from pipelines.products.report import io as W
+from pipelines.products.report import readable as R
 from pipelines.recordings.ingest import IngestReport, ingest
 from sim.config import DrivelineConfig
 from sim.driveline import Driveline
@@ -401,6 +402,44 @@ def _fleet_dict(fd: A.FleetDiagram | None) -> dict[str, Any] | None:
 
 
 # -- the HTML page ----------------------------------------------------------------------------
+def _when(iso: str) -> str:
+    """An ISO time stamp as ``YYYY-MM-DD HH:MM:SS UTC`` (milliseconds only when not 0)."""
+    try:
+        t = dt.datetime.fromisoformat(str(iso)).astimezone(dt.UTC)
+    except ValueError:
+        return H.tidy(str(iso))
+    ms = round(t.microsecond / 1000)
+    return t.strftime("%Y-%m-%d %H:%M:%S") + (f".{ms:03d}" if 0 < ms < 1000 else "") + " UTC"
+
+
+def _gate_words(fz: dict[str, Any]) -> str:
+    """`` (hysteresis gate 12 N·m)`` when the fatigue summary states one."""
+    gate = _gate(fz)
+    return "" if gate is None else f" (hysteresis gate {H.number(gate)} N·m)"
+
+
+def _gate(fz: dict[str, Any]) -> float | None:
+    """The hysteresis gate (N·m) of the fatigue count, when the summary states one (read
+    defensively: older summaries have none)."""
+    gate = fz.get("hysteresis_Nm", fz.get("hysteresis"))
+    if not isinstance(gate, int | float) or isinstance(gate, bool):
+        return None
+    return float(gate)
+
+
+def _param_table(rows: list[R.ParameterRow]) -> str:
+    """A parameter table: name and meaning, value, unit, ± relative standard error, 95 %
+    interval (or why there is none)."""
+    out = []
+    for r in rows:
+        rel = r.relative_stderr
+        out.append([H.Raw(f"<b>{H.esc(r.name)}</b><br><span class=\"meta\">"
+                          f"{H.esc(r.meaning)}</span>"), r.value, r.unit,
+                    H.Raw(f"±{H.number(100 * rel, 2)} %" if rel is not None else "—", "num"),
+                    H.Raw(H.interval(*r.ci95), "num") if r.ci95 else r.note])
+    return H.table(["parameter", "value", "unit", "± std. error", "95 % interval"], out)
+
+
 def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineConfig | None,
           dl: Driveline | None, sp: A.Spectra) -> str:
     f = res.fit
@@ -415,45 +454,44 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     ir = res.ingest
     meta = (f"recording <code>{H.esc(res.recording)}</code> · {H.esc(ir.kind)} · "
             f"{ir.samples:,} samples at {ir.rate_hz:g} Hz"
-            + (f" · start {H.esc(ir.start_time_utc)}" if ir.start_time_utc else "")
+            + (f" · start {H.esc(_when(ir.start_time_utc))}" if ir.start_time_utc else "")
             + (f" · driveline {H.esc(cfg.source if cfg else dl.name if dl else '')}"
                if dl is not None else "")
             + f" · generated {dt.datetime.now(dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}")
     sections: list[tuple[str, str]] = []
 
-    # summary
+    # summary: the verdict in plain words, then the key numbers
+    v = R.verdict(f, res.fit_error)
+    summ = (f'<div class="verdict {v.level}-v"><p><span class="{v.level}">'
+            f"{H.esc(v.headline.split(':')[0])}</span>"
+            f"{H.esc(v.headline[len(v.headline.split(':')[0]):])}</p>"
+            + ("<ul>" + "".join(f"<li>{H.esc(H.tidy(r))}</li>" for r in v.reasons)
+               + "</ul>" if v.reasons else "") + "</div>")
     if f is not None:
-        status = ('<span class="ok">converged</span>' if f.success and f.reliable
-                  else '<span class="bad">converged but UNRELIABLE: '
-                  + H.esc("; ".join(f.warnings)) + '</span>' if f.success
-                  else '<span class="bad">not converged / unidentifiable</span>')
-        fp = ", ".join(f"{ch} {v:.2f} %" for ch, v in f.fit_percent.items())
-        summ = (f"<p>Model <b>{H.esc(f.model)}</b> ({H.esc(f.estimator)} fit, requested "
-                f"{H.esc(res.model_requested)}): {status}. Fit: <b>{H.esc(fp)}</b>. "
-                f"BIC {f.bic:.1f}, {f.n_data:,} data points.</p>")
-        if f.message and not f.success:
-            summ += f"<p class=\"meta\">{H.esc(f.message)}</p>"
-    else:
-        summ = f'<p class="bad">No fit: {H.esc(res.fit_error)}</p>'
+        summ += (f"<p>Model <b>{H.esc(f.model)}</b> ({H.esc(f.estimator)} fit, "
+                 f"requested {H.esc(res.model_requested)}); BIC {H.number(f.bic, 5)}, "
+                 f"{f.n_data:,} data points.</p>")
     fz = res.fatigue
     dels = ", ".join(f"{H.esc(k)}: {v:.4g} N·m" for k, v in fz["del"]["values_Nm"].items())
-    summ += (f"<p>Fatigue: <b>{fz['total_count']:g}</b> cycles, max range "
-             f"<b>{fz['max_range_Nm']:.4g} N·m</b>; DEL (n_eq = {fz['del']['n_eq']:g}) "
+    gate = _gate_words(fz)
+    summ += (f"<p>Fatigue: <b>{fz['total_count']:g}</b> cycles{gate}, max range "
+             f"<b>{fz['max_range_Nm']:.4g} N·m</b>; DEL (n_eq = {H.number(fz['del']['n_eq'])}) "
              f"{dels}" + (f"; Miner damage <b>{fz['damage']['total']:.4g}</b>"
                           if fz.get("damage") else "; damage: no S-N curve given") + ".</p>")
     sections.append(("Summary", summ))
 
     if f is not None:
-        rows = []
-        for p in f.parameters.values():
-            ci = (f"[{p.ci95[0]:.5g}, {p.ci95[1]:.5g}]" if p.ci95
-                  else "fixed" if not p.vary else "not estimated")
-            rows.append([p.name, p.value, p.unit, p.stderr, ci])
+        shaft, twist = R.parameter_groups(f)
+        body = f"<p>Element set: {H.esc(R.structure(f))}.</p>" + _param_table(shaft)
         if "backlash" in f.parameters:
-            rows.append(["total play 2·γ0", 2 * f.parameters["backlash"].value, "rad", None, ""])
-        sections.append(("Parameters (95 % intervals)",
-                         H.table(["parameter", "value", "unit", "std. error", "95 % interval"],
-                                 rows)))
+            g0 = f.parameters["backlash"]
+            body += (f"<p class=\"meta\">Total play 2·γ0 = {H.number(2 * g0.value)} rad"
+                     + (f" {H.interval(2 * g0.ci95[0], 2 * g0.ci95[1])}" if g0.ci95 else "")
+                     + ".</p>")
+        if twist:
+            body += ("<h3>Twist reconstruction (nuisance parameters)</h3>"
+                     f"<p class=\"meta\">{H.esc(R.TWIST_EXPLAINED)}</p>" + _param_table(twist))
+        sections.append(("Parameters (95 % intervals)", body))
     nrows: list[list[Any]] = []
     if f is not None and f.natural_frequencies:
         fci = _fn_interval(f, f.natural_frequencies[0])
@@ -502,19 +540,25 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
             else "<p>No overrun or slip states in the fitted model.</p>")
     sections.append(("Events", body + fig("time") + fig("characteristic")))
 
+    gate_nm = _gate(fz)
     frows = [["cycles (total count)", fz["total_count"]],
+             *([["hysteresis gate (N·m)", gate_nm]] if gate_nm is not None else []),
              ["cycle records", fz["n_cycle_records"]],
              ["max range (N·m)", fz["max_range_Nm"]],
-             *[[f"DEL {k} (N·m, n_eq = {fz['del']['n_eq']:g})", v]
+             *[[f"DEL {k} (N·m, n_eq = {H.number(fz['del']['n_eq'])})", v]
                for k, v in fz["del"]["values_Nm"].items()],
              ["Miner damage", fz["damage"]["total"] if fz.get("damage") else None]]
     sections.append(("Fatigue (rainflow, ASTM, half residue)",
-                     H.table(["quantity", "value"], frows) + fig("fatigue")))
+                     H.table(["quantity", "value"], frows)
+                     + (f'<p class="meta">{H.esc(H.tidy(str(fz["gate_note"])))}.</p>'
+                        if fz.get("gate_note") else "") + fig("fatigue")))
 
     if f is not None and f.candidates:
         crow = [[c["model"] + (" (selected)" if c["model"] == f.model else ""),
                  c.get("bic_eff", c.get("bic")),
-                 c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))]
+                 H.Raw(H.esc(H.tidy(R.optimiser_words(
+                    c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))))),
+                    "why")]
                 for c in sorted(f.candidates, key=lambda c: (
                     not c["success"], c.get("bic_eff", c.get("bic")) or float("inf")))]
         sections.append(("Model selection (BIC on the effective sample size, lower is "
@@ -525,7 +569,7 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     body = H.table(["channel", "source", "unit", "samples", "valid"], chrows)
     if res.notes:
         body += ('<h3>Warnings and notes</h3><ul class="warn">'
-                 + "".join(f"<li>{H.esc(n)}</li>" for n in res.notes) + "</ul>")
+                 + "".join(f"<li>{H.esc(H.tidy(n))}</li>" for n in res.notes) + "</ul>")
     else:
         body += "<p>No ingest warnings.</p>"
     body += ("<p class=\"meta\">Files: "
