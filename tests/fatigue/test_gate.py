@@ -124,6 +124,7 @@ def test_the_demo_counts_its_load_cycles(tmp_path: Path, capsys: pytest.CaptureF
     line = next(ln for ln in text.splitlines() if "cycles, max range" in ln)
     count = float(line.split("cycles")[0])
     assert 55.0 <= count <= 70.0, line
-    assert "cycles counted with the hysteresis gate" in text and "noise SD" in text
+    assert count == 60.0  # the README's figure
+    assert "cycles counted with the hysteresis gate 11.5 N·m" in text and "noise SD" in text
     assert main(["fatigue", str(out / "demo.blf"), "--hysteresis", "0"]) == 0
     assert "3627.5 cycles" in capsys.readouterr().out
