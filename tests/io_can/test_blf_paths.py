@@ -301,3 +301,19 @@ def test_same_frames_without_isal(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert ra.to_dict() == rb.to_dict()
     for c in COLUMNS:
         assert np.array_equal(getattr(a, c), getattr(b, c)), c
+
+
+def test_classic_frames_with_a_dlc_above_8(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                           ) -> None:
+    """A classic frame whose DLC byte says 12 widens the table to 64 payload columns, as the
+    compiled scanner's output does, though the vectorised path keeps 8 while scanning."""
+    objs = []
+    for i in range(600):
+        body = bytearray(_can(0x100 + i % 7, bytes([i % 256] * 8)))
+        if i == 300:
+            body[3] = 12
+        objs.append(_obj(1, bytes(body), 100 * (i + 1)))
+    path = _blf_with_objects(tmp_path, b"".join(objs), "dlc12.blf", compress=True)
+    assert assert_same_three_ways(path, monkeypatch) == 600
+    table, _ = read_frames(path)
+    assert table.data.shape == (600, 64) and int(table.dlc.max()) == 12

@@ -141,6 +141,8 @@ class CanLogReader:
         fl = flags[:n]
         d = data[:n]
         width = 64 if n and (np.any(fl & _layout.F_FD) or int(dlc[:n].max()) > 8) else 8
+        if d.shape[1] < width:  # a scanner that kept 8 columns (classic frames with dlc > 8)
+            d = np.concatenate([d, np.zeros((n, width - d.shape[1]), np.uint8)], axis=1)
         table = FrameTable(
             timestamp=ts[:n].copy(), channel=chan_idx[:n].astype(np.int16),
             arbitration_id=ident[:n].astype(np.uint32),

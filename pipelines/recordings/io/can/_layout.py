@@ -32,8 +32,8 @@ DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], dtyp
 POW10 = np.array([10**k for k in range(19)], dtype=np.int64)
 
 
-def new_outputs(n: int) -> tuple[np.ndarray, ...]:
-    """Preallocated scanner outputs for up to ``n`` frames."""
+def new_outputs(n: int, width: int = 64) -> tuple[np.ndarray, ...]:
+    """Preallocated scanner outputs for up to ``n`` frames (``width`` payload columns)."""
     return (np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
             np.zeros(n, np.uint32), np.zeros(n, np.uint8), np.zeros(n, np.uint8),
-            np.zeros((n, 64), np.uint8))
+            np.zeros((n, width), np.uint8))

@@ -106,23 +106,25 @@ def _compiled() -> ModuleType:
 
 def scan_runs(buf: bytes, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.ndarray,
               flags: np.ndarray, dlc: np.ndarray, data: np.ndarray
-              ) -> tuple[int, int, bool, int]:
+              ) -> tuple[int, int, int, int]:
     """Scan complete objects from ``pos`` run by run, vectorised.
 
     A run is a sequence of back-to-back objects with the same 16-byte base header (signature,
     header size and version, object size, type): an array view at the object size's stride,
     decoded with a few NumPy operations. Between runs the next object is looked for as the
     compiled scanner does (up to 4 padding bytes). Outputs are written from row 0 exactly as
-    :func:`pipelines.recordings.io.can._blf_compiled.scan` writes them.
+    :func:`pipelines.recordings.io.can._blf_compiled.scan` writes them; ``data`` may have 8
+    columns (classic frames) instead of 64.
 
     Returns
     -------
-    frames, pos, finished, skipped : int, int, bool, int
-        ``finished``: every complete object was read and ``pos`` is the start of the
-        incomplete rest (the compiled scanner's status 0). Otherwise the stream is damaged at
-        ``pos``, or made of short runs, or holds an object this path does not decode the
-        same way (an FD-64 payload running past its object): the compiled scanner carries on
-        from ``pos``, and says where the damage is.
+    frames, pos, status, skipped : int, int, int, int
+        Status 0: every complete object was read and ``pos`` is the start of the incomplete
+        rest (the compiled scanner's status 0). 1: the stream is damaged at ``pos``, or made
+        of short runs, or holds an object this path does not decode the same way (an FD-64
+        payload running past its object): the compiled scanner carries on from ``pos``, and
+        says where the damage is. 2: a run of CAN FD frames starts at ``pos`` and ``data``
+        has 8 columns: call again with 64.
     """
     size = len(buf)
     n = 0
@@ -130,20 +132,20 @@ def scan_runs(buf: bytes, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.
     runs = 0
     while True:
         if pos + 16 > size:
-            return n, pos, True, skipped
+            return n, pos, 0, skipped
         k = buf.find(b"LOBJ", pos, min(pos + 5, size - 3) + 3)
         if k < 0:
-            return n, pos, False, skipped
+            return n, pos, 1, skipped
         pos = k
         if pos + 16 > size:
-            return n, pos, True, skipped
+            return n, pos, 0, skipped
         hsize, hver, osize, otype = _BASE_HEADER.unpack_from(buf, pos + 4)
         if osize < 16 or osize < hsize or osize > MAX_OBJECT:
-            return n, pos, False, skipped
+            return n, pos, 1, skipped
         if pos + osize > size:
-            return n, pos, True, skipped
+            return n, pos, 0, skipped
         if runs >= SHORT_RUNS and n + skipped < SHORT_RUNS * runs:
-            return n, pos, False, skipped
+            return n, pos, 1, skipped
         runs += 1
         length = _run_length(buf, pos, osize, (size - pos) // osize)
         end = pos + length * osize
@@ -154,13 +156,24 @@ def scan_runs(buf: bytes, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.
             pos = end
             continue
         if hoff + need > osize:  # the object is too small for its header or its type
-            return n, pos, False, skipped
+            return n, pos, 1, skipped
+        if otype in (100, 101) and data.shape[1] < 64:
+            return n, pos, 2, skipped
         got = _decode_run(buf, pos, length, osize, hsize, otype, hoff,
                           (ts, chan, ident, flags, dlc, data), n)
         if not got:
-            return n, pos, False, skipped
+            return n, pos, 1, skipped
         n += length
         pos = end
+
+
+def _wide(data: np.ndarray, n: int) -> np.ndarray:
+    """``data`` with 64 payload columns (its first ``n`` rows copied)."""
+    if data.shape[1] >= 64:
+        return data
+    wide = np.zeros((data.shape[0], 64), np.uint8)
+    wide[:n, :data.shape[1]] = data[:n]
+    return wide
 
 
 def _run_length(buf: bytes, pos: int, osize: int, rows: int) -> int:
@@ -403,7 +416,9 @@ class BLFReader(CanLogReader):
         self._stream_size = 0
         b = np.frombuffer(buf, np.uint8)
         cap = b.size // MIN_FRAME_OBJECT + 1
-        ts, chan, _coff, ident, flags, dlc, data = _layout.new_outputs(cap)
+        # 8 payload columns while the frames are classic ones (64 are 8x the memory to touch)
+        ts, chan, _coff, ident, flags, dlc, data = _layout.new_outputs(
+            cap, width=8 if VECTORISED else 64)
         pos = 0
         kern = None
         if self._resync and b.size:
@@ -414,11 +429,18 @@ class BLFReader(CanLogReader):
             pos = k
             self._resync = False
         n = 0
-        finished = False
-        if VECTORISED:
-            n, pos, finished, skipped = scan_runs(buf, pos, ts, chan, ident, flags, dlc, data)
+        status = 1
+        while VECTORISED:
+            m, pos, status, skipped = scan_runs(buf, pos, ts[n:], chan[n:], ident[n:],
+                                                flags[n:], dlc[n:], data[n:])
+            n += m
             self.report.skipped_lines += skipped
-        while not finished:
+            if status != 2:
+                break
+            data = _wide(data, n)
+        if status != 0:
+            data = _wide(data, n)
+        while status != 0:
             kern = kern or _compiled()
             m, pos, status, skipped = kern.scan(b, pos, ts[n:], chan[n:], ident[n:],
                                                 flags[n:], dlc[n:], data[n:])
