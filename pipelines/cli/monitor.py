@@ -2,14 +2,21 @@
 
 Usage::
 
-    ptoid monitor --interface virtual|socketcan --channel NAME --signals MAP [--window 10]
-                  [--every 1] [--out DIR] [--limit-torque N·m] [--sn CURVE.toml]
-                  [--dead-after 5] [--from RECORDING]
+    ptoid monitor --interface virtual|socketcan|udp_multicast --channel NAME --signals MAP
+                  [--window 10] [--every 1] [--out DIR] [--limit-torque N·m]
+                  [--sn CURVE.toml] [--dead-after 5]
+    ptoid monitor --replay RECORDING [--rate 1.0|max] [--loop] [--signals MAP] [...]
+    ptoid monitor --from RECORDING [--signals MAP] [...]
 
-Reads CAN frames from the bus (or, with ``--from``, from a file as fast as possible through
-the same streaming path), shows a status line on a terminal, appends periodic estimates to
-``DIR/estimates.jsonl`` and writes ``DIR/result.json`` on Ctrl-C, at the end of ``--from`` or
-on a dead bus (no frames for ``--dead-after`` s: exit code 2). See docs/live.md.
+Reads CAN frames from the bus; with ``--replay`` replays a CAN log onto a virtual bus of
+this process with its recorded timing and monitors that bus (python-can's ``virtual`` bus is
+per process: a ``ptoid replay --interface virtual`` in another shell is never seen; between
+processes use ``udp_multicast`` or SocketCAN); with ``--from`` runs the file through the same
+streaming path as fast as possible. ``--signals`` defaults to the recording's sidecar
+``RECORDING.signals.toml`` with ``--replay``/``--from``. Shows a status line on a terminal,
+appends periodic estimates to ``DIR/estimates.jsonl`` and writes ``DIR/result.json`` on
+Ctrl-C, at the end of the recording or on a dead bus (no frames for ``--dead-after`` s:
+exit code 2, the message names the interface's limits). See docs/live.md.
 """
 
 from __future__ import annotations
@@ -33,11 +40,24 @@ def register(subparsers: Any) -> None:
         "monitor", help="live modal estimate, rainflow counts, damage and alarms from CAN",
         description="Decode live CAN frames and keep the rolling natural frequency and "
                     "damping, the rainflow counts and damage, and alarms.")
-    p.add_argument("--interface", help="python-can interface: virtual, socketcan")
-    p.add_argument("--channel", help="bus channel, e.g. vcan0")
-    p.add_argument("--signals", required=True, metavar="MAP", help="channel map (signals.toml)")
+    p.add_argument("--interface",
+                   help="python-can interface: socketcan, udp_multicast (between processes), "
+                   "virtual (this process only: see --replay)")
+    p.add_argument("--channel",
+                   help="bus channel, e.g. vcan0 (udp_multicast: a multicast group, default "
+                   "python-can's)")
+    p.add_argument("--signals", metavar="MAP",
+                   help="channel map (signals.toml); default with --replay/--from: the "
+                   "recording's RECORDING.signals.toml")
     p.add_argument("--from", dest="recording", metavar="RECORDING",
                    help="run over a CAN log instead of a bus, as fast as possible")
+    p.add_argument("--replay", metavar="RECORDING",
+                   help="replay a CAN log onto a virtual bus of this process with its "
+                   "recorded timing and monitor it (replay and monitor in one command)")
+    p.add_argument("--rate", type=_rate, default=1.0, metavar="1.0|max",
+                   help="with --replay: speed factor, or max (default 1.0: recorded speed)")
+    p.add_argument("--loop", action="store_true",
+                   help="with --replay: start again at the end (Ctrl-C stops)")
     p.add_argument("--window", type=float, default=10.0, help="spectral window, s (default 10)")
     p.add_argument("--every", type=float, default=1.0,
                    help="interval of the periodic estimates, s of recording (default 1)")
@@ -51,6 +71,28 @@ def register(subparsers: Any) -> None:
     p.add_argument("--dead-after", type=float, default=5.0, metavar="S",
                    help="no frames for this long = dead bus, s (default 5)")
     p.set_defaults(func=run)
+
+
+def _rate(text: str) -> float | None:
+    from pipelines.cli.replay import _rate as rate
+
+    return rate(text)
+
+
+def _signals(args: argparse.Namespace) -> str | Path:
+    """The channel map: ``--signals``, else the sidecar of the --replay/--from recording."""
+    if args.signals is not None:
+        return str(args.signals)
+    rec = args.replay or args.recording
+    if rec is None:
+        raise PtoidError("--signals: give the channel map (signals.toml) of the bus")
+    from pipelines.recordings.sidecar import sidecar_map
+
+    found = sidecar_map(Path(rec))
+    if found is None:
+        raise PtoidError(f"--signals: no channel map given and none beside {rec} (looked for "
+                         f"{Path(rec).name}.signals.toml and {Path(rec).stem}.signals.toml)")
+    return found
 
 
 def _curve(path: str) -> F.SNCurve:
@@ -92,23 +134,34 @@ def run(args: argparse.Namespace) -> int:
         MonitorOutput,
         MonitorSettings,
         attach_output,
+        dead_bus_hint,
+        default_channel,
         monitor_bus,
         monitor_recording,
         open_bus,
         status_stream,
     )
 
-    if args.recording is None and (args.interface is None or args.channel is None):
-        raise PtoidError("give --interface and --channel of the bus, or --from RECORDING")
+    sources = [n for n, v in (("--from", args.recording), ("--replay", args.replay),
+                              ("--interface", args.interface)) if v is not None]
+    if len(sources) > 1:
+        raise PtoidError(f"give one of --interface, --replay FILE or --from FILE; found "
+                         f"{' and '.join(sources)}")
+    if not sources:
+        raise PtoidError("give --interface and --channel of the bus, --replay RECORDING "
+                         "(replay and monitor here) or --from RECORDING")
+    if args.replay is None and (args.rate != 1.0 or args.loop):
+        raise PtoidError("--rate and --loop go with --replay RECORDING")
+    rec = args.replay or args.recording
+    if rec is not None and not Path(rec).is_file():
+        raise PtoidError(f"{rec}: no such file")
     settings = MonitorSettings(window=args.window, every=args.every,
                                limit_torque=args.limit_torque, zero_torque=args.zero_torque,
                                divergence=args.divergence)
     curve = _curve(args.sn) if args.sn else None
-    monitor = Monitor(args.signals, settings, sn_curve=curve)
+    monitor = Monitor(_signals(args), settings, sn_curve=curve)
     if args.recording is not None:
         src = Path(args.recording)
-        if not src.is_file():
-            raise PtoidError(f"{src}: no such file")
         out = MonitorOutput(args.out, status_stream())
         attach_output(monitor, out)
         res = monitor_recording(src, monitor)
@@ -117,12 +170,18 @@ def run(args: argparse.Namespace) -> int:
         if args.out is None:
             print(json.dumps({k: v for k, v in res.to_dict().items() if k != "events"}))
         return 0
-    bus = open_bus(args.interface, args.channel)
+    if args.replay is not None:
+        return _run_replay(args, monitor)
+    channel = args.channel if args.channel is not None else default_channel(args.interface)
+    if channel is None:
+        raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
+    bus = open_bus(args.interface, channel)
     out = MonitorOutput(args.out, status_stream())
     attach_output(monitor, out)
-    where = f"{args.interface}:{args.channel}"
+    where = f"{args.interface}:{channel}"
     try:
-        res = monitor_bus(bus, monitor, channel=args.channel, dead_after=args.dead_after)
+        res = monitor_bus(bus, monitor, channel=channel, dead_after=args.dead_after,
+                          hint=dead_bus_hint(args.interface, channel))
     except DeadBusError as exc:
         path = out.final(exc.result)  # type: ignore[attr-defined]
         print(f"ptoid monitor: error: {where}: {exc}" + (f"; result {path}" if path else ""),
@@ -132,4 +191,31 @@ def run(args: argparse.Namespace) -> int:
         bus.shutdown()
     path = out.final(res)
     print(_summary(res, where, path))
+    return 0
+
+
+def _run_replay(args: argparse.Namespace, monitor: Any) -> int:
+    """``--replay``: replay thread and monitor on one virtual bus of this process."""
+    from pipelines.live.loopback import monitor_replay
+    from pipelines.live.monitor import DeadBusError, MonitorOutput, attach_output, status_stream
+
+    src = Path(args.replay)
+    out = MonitorOutput(args.out, status_stream())
+    attach_output(monitor, out)
+    where = f"{src.name} replayed on a virtual bus"
+    try:
+        res, rep = monitor_replay(src, monitor, rate=args.rate, loop=args.loop,
+                                  dead_after=args.dead_after)
+    except DeadBusError as exc:
+        path = out.final(exc.result)  # type: ignore[attr-defined]
+        print(f"ptoid monitor: error: {where}: {exc}" + (f"; result {path}" if path else ""),
+              file=sys.stderr)
+        return 2
+    path = out.final(res)
+    pace = "as fast as possible" if args.rate is None else f"at {args.rate:g}× recorded speed"
+    print(f"{where} ({rep.frames:,} frames sent {pace}, {rep.recorded_s:.3f} s recorded in "
+          f"{rep.wall_s:.3f} s)")
+    print(_summary(res, src.name, path))
+    if args.out is None:
+        print(json.dumps({k: v for k, v in res.to_dict().items() if k != "events"}))
     return 0

@@ -69,6 +69,10 @@ GAP_INTERVALS = 3.0
 RATE_PROBE = 64
 #: Wöhler exponents of the reported damage-equivalent loads
 DEL_EXPONENTS = (3.0, 5.0, 8.0)
+#: python-can's default ``udp_multicast`` group (IPv6), the channel when none is given
+UDP_GROUP = "ff15:7079:7468:6f6e:6465:6d6f:6d63:6173"
+#: python-can's IPv4 ``udp_multicast`` group, for hosts without IPv6 multicast
+UDP_GROUP_IPV4 = "239.74.163.2"
 
 
 class DeadBusError(PtoidError):
@@ -740,14 +744,43 @@ def monitor_recording(path: str | os.PathLike[str], monitor: Monitor, *,
     return monitor.finish("end of recording")
 
 
+def dead_bus_hint(interface: str | None, channel: str) -> str:
+    """What to check when no frame arrives, with the limits of the interface.
+
+    Parameters
+    ----------
+    interface : str or None
+        python-can interface name (``virtual``, ``socketcan``, ``udp_multicast``, …).
+    channel : str
+        The channel listened to.
+    """
+    if interface == "virtual":
+        return ("python-can's virtual bus is per process: a sender in another process is "
+                "never seen; use --replay FILE or --interface udp_multicast")
+    if interface == "socketcan":
+        return (f"check that {channel} is up (`ip link show {channel}`) and that a sender "
+                f"(the tractor, `ptoid replay FILE --interface socketcan --channel {channel}`) "
+                "is running")
+    if interface == "udp_multicast":
+        opt = "" if channel == UDP_GROUP else f" --channel {channel}"
+        return ("udp_multicast reaches only senders on this host or LAN (hop limit 1) on the "
+                f"same group {channel} and port; check that one runs, e.g. `ptoid replay "
+                f"FILE --interface udp_multicast{opt}` (no IPv6 multicast here? use "
+                f"--channel {UDP_GROUP_IPV4} on both sides)")
+    return ("check that the interface is up, the channel name and that a sender (the "
+            "tractor, `ptoid replay`) is running")
+
+
 def monitor_bus(bus: Any, monitor: Monitor, *, channel: str = "0", dead_after: float = 5.0,
                 batch_frames: int = 256, batch_seconds: float = 0.02,
-                stop: threading.Event | None = None) -> MonitorResult:
+                stop: threading.Event | None = None, hint: str | None = None
+                ) -> MonitorResult:
     """Consume a python-can bus until ``stop`` is set, Ctrl-C, or a dead bus.
 
     Frames are collected into batches of up to ``batch_frames`` frames or ``batch_seconds``
     of wall time, then decoded together. When ``stop`` is set the frames already queued are
-    drained first.
+    drained first. ``hint`` ends the dead-bus message: what to check, with the limits of
+    the interface (default: :func:`dead_bus_hint` of an unnamed interface).
 
     Raises
     ------
@@ -781,10 +814,8 @@ def monitor_bus(bus: Any, monitor: Monitor, *, channel: str = "0", dead_after: f
                 seen = (f"the last frame came {now - last_frame:.1f} s ago, after "
                         f"{monitor.frames:,} frames" if monitor.frames else
                         "no frame has arrived at all")
-                err = DeadBusError(
-                    f"dead bus: no CAN frames for {dead_after:g} s ({seen}); check that the "
-                    "interface is up, the channel name and that a sender (the tractor, "
-                    "`ptoid replay`) is running")
+                err = DeadBusError(f"dead bus: no CAN frames for {dead_after:g} s ({seen}); "
+                                   + (hint or dead_bus_hint(None, channel)))
                 err.result = res  # type: ignore[attr-defined]
                 raise err
     except KeyboardInterrupt:
@@ -792,26 +823,40 @@ def monitor_bus(bus: Any, monitor: Monitor, *, channel: str = "0", dead_after: f
     return monitor.finish(status)
 
 
-def open_bus(interface: str, channel: str, **kwargs: Any) -> Any:
+def default_channel(interface: str) -> str | None:
+    """The channel used when none is given: python-can's own multicast group for
+    ``udp_multicast`` (:data:`UDP_GROUP`), else None (a channel must be given)."""
+    return UDP_GROUP if interface == "udp_multicast" else None
+
+
+def open_bus(interface: str, channel: str | None, **kwargs: Any) -> Any:
     """A python-can bus with errors that say what to check.
 
     ``virtual`` buses get ``preserve_timestamps=True`` (a replay's recorded times reach the
-    receivers) unless given.
+    receivers) unless given. ``udp_multicast`` (python-can's bus between processes on one
+    host or LAN, needs ``msgpack``) takes a multicast group as channel, by default
+    :data:`UDP_GROUP`; its receivers stamp frames on arrival, as SocketCAN does.
     """
     import can
 
     valid = sorted(can.interfaces.VALID_INTERFACES)
     if interface not in valid:
         raise PtoidError(f"unknown CAN interface {interface!r}; python-can knows "
-                         f"{', '.join(valid)} (here: virtual or socketcan)")
+                         f"{', '.join(valid)} (here: virtual, socketcan or udp_multicast)")
+    channel = channel if channel is not None else default_channel(interface)
+    if channel is None:
+        raise PtoidError(f"--channel: interface {interface} needs a channel (e.g. vcan0, can0 "
+                         "or a virtual bus name)")
     if interface == "virtual":
         kwargs.setdefault("preserve_timestamps", True)
     try:
         return can.Bus(interface=interface, channel=channel, **kwargs)
-    except (can.CanError, OSError, ImportError, ValueError) as exc:
+    except (can.CanError, OSError, ImportError, ValueError, RuntimeError) as exc:
         hint = (f"; check `ip link show {channel}` (a vcan channel is made with `ip link add "
                 f"dev {channel} type vcan && ip link set up {channel}`)"
-                if interface == "socketcan" else "")
+                if interface == "socketcan" else
+                f"; udp_multicast needs msgpack and a multicast-capable network (IPv4 group: "
+                f"--channel {UDP_GROUP_IPV4})" if interface == "udp_multicast" else "")
         raise PtoidError(f"cannot open CAN interface {interface} channel {channel!r}: "
                          f"{exc}{hint}") from None
 
@@ -828,6 +873,7 @@ def attach_output(monitor: Monitor, out: MonitorOutput) -> None:
 
 __all__ = (
     "AlarmDetector", "AlarmEvent", "DeadBusError", "Monitor", "MonitorOutput",
-    "MonitorResult", "MonitorSettings", "attach_output", "messages_to_frames",
-    "monitor_bus", "monitor_recording", "open_bus", "status_stream",
+    "MonitorResult", "MonitorSettings", "UDP_GROUP", "UDP_GROUP_IPV4", "attach_output",
+    "dead_bus_hint", "default_channel", "messages_to_frames", "monitor_bus",
+    "monitor_recording", "open_bus", "status_stream",
 )
