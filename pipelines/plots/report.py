@@ -64,9 +64,14 @@ def _texts(fig: Figure) -> list[tuple[str, Text]]:
         out += [(f"{name}: title", ax.title), (f"{name}: x label", ax.xaxis.label),
                 (f"{name}: y label", ax.yaxis.label)]
         for axis, which in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            lo, hi = sorted(axis.get_view_interval())
             for minor in (False, True):
-                for t in axis.get_ticklabels(minor=minor):
-                    out.append((f"{name}: {which} tick {t.get_text()!r}", t))
+                locs = axis.get_minorticklocs() if minor else axis.get_majorticklocs()
+                for loc, t in zip(locs, axis.get_ticklabels(minor=minor), strict=False):
+                    # matplotlib keeps labels for ticks beyond the limits; it draws none
+                    span = max(hi - lo, 1e-300)
+                    if lo - 1e-9 * span <= loc <= hi + 1e-9 * span:
+                        out.append((f"{name}: {which} tick {t.get_text()!r}", t))
         out += [(f"{name}: text {t.get_text()!r}", t) for t in ax.texts]
         leg = ax.get_legend()
         if leg is not None:

@@ -171,6 +171,9 @@ def test_page_renders_its_figures_in_headless_chromium(report: ReportResult,
     assert f'data-figures-ok="{n}/{n}"' in dom.stdout, (
         "not every embedded image decoded (naturalWidth > 0): "
         + str(re.findall(r'data-figures-ok="[^"]*"', dom.stdout)))
+    # the page's own layout check (html.SCRIPT): nothing wider than the window, no block
+    # over another, no text cut off in a cell, no figure shrunk below 60 % (tiny labels)
+    assert 'data-layout="ok"' in dom.stdout, re.findall(r'data-layout="[^"]*"', dom.stdout)
     png = tmp_path / "shot.png"
     shot = _chromium([f"--screenshot={png}", "--window-size=1280,4000", url], tmp_path / "p2")
     assert shot.returncode == 0 and png.exists(), shot.stderr[-2000:]

@@ -294,7 +294,10 @@ def render_html(df: pd.DataFrame, *, title: str = "ptoid batch summary",
         outl = ", ".join(quantity(c)[0] for c in str(r.get("outliers") or "").split(",") if c)
         cells.append(f"<td>{html.escape(outl)}</td><td>{_fmt(r.get('error'))}</td>")
         parts.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
-    parts.append("</table></div></body></html>")
+    from pipelines.products.report.html import SCRIPT
+
+    parts.append("</table></div><p id='render-check' class='meta'></p>"
+                 f"<script>{SCRIPT}</script></body></html>")
     return "\n".join(parts)
 
 

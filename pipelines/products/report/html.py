@@ -26,8 +26,6 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from pipelines.plots.report import png_data_uri
-
 CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:2em auto;
 max-width:1200px;padding:0 1em;color:#222;line-height:1.4}
@@ -186,6 +184,8 @@ class Raw:
 
 def figure(png: bytes, fig_id: str, caption: str) -> str:
     """A ``<figure>`` with the PNG embedded as a data URI."""
+    from pipelines.plots.report import png_data_uri  # (the plots import this package)
+
     return (f'<figure id="fig-{esc(fig_id)}"><img src="{png_data_uri(png)}" '
             f'alt="{esc(caption)}"><figcaption>{esc(caption)}</figcaption></figure>')
 
