@@ -24,7 +24,7 @@ def _keep_figures(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
 def test_regress_help_shows_single_percent(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["regress", "--help"])
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())  # as wrapped at any width
     assert "%%" not in out
     assert "k 1%, c 5%" in out and "backlash=5%:0.002" in out
 
