@@ -12,7 +12,11 @@ to minute):
   ISOBUS p.t.o. speed at 100 Hz), against the usual stack doing the same job in a script
   of its own (the baseline below): python-can's ``BLFReader``, cantools'
   ``decode_message`` per frame of the mapped messages, rpm → rad/s, ``np.interp`` onto the
-  same 1 kHz grid, the same Parquet file. Target: ≥ 10× the baseline.
+  same 1 kHz grid, the same Parquet file. Target: ≥ 10× the baseline. The DBC's decoding
+  plans are cached after the first run (``~/.cache/ptoid/dbc``, see
+  :mod:`pipelines.recordings.io.can.dbc`), as numba caches its machine code: the figure is
+  that of the runs after the first; one more row gives the first run on a machine (an
+  empty ``PTOID_CACHE_DIR``, so cantools parses the DBC).
 
 Usage::
 
@@ -22,6 +26,8 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -65,10 +71,10 @@ pd.DataFrame(table).to_parquet(out)
 '''
 
 
-def timed(cmd: list[str], cwd: Path) -> float:
+def timed(cmd: list[str], cwd: Path, env: dict[str, str] | None = None) -> float:
     """Wall time of one process, s (it must succeed)."""
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False)
+    p = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, check=False, env=env)
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         raise SystemExit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stderr[-2000:]}")
@@ -105,9 +111,16 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("ptoid modal --preset table1-540 --json", m, mw, 1.5))
     ing = [PTOID, "ingest", str(rec), "--signals", str(rec) + ".signals.toml",
            "--out", str(work / "ptoid.parquet")]
-    timed(ing, work)  # warms the numba cache
+    timed(ing, work)  # warms the DBC plan cache (and numba's, should a path need it)
     i, iw = median_of(ing, work, args.repeat)
     rows.append(("ptoid ingest (1.36 M frames)", i, iw, None))
+    cold = []
+    for _ in range(max(args.repeat, 1)):  # every run with an empty plan cache
+        empty = tempfile.mkdtemp(prefix="cold-cache-", dir=work)
+        cold.append(timed(ing, work, {**os.environ, "PTOID_CACHE_DIR": empty}))
+        shutil.rmtree(empty, ignore_errors=True)
+    c = statistics.median(cold)
+    rows.append(("ptoid ingest, DBC not cached (1st run)", c, cold, None))
     base = [sys.executable, "-c", BASELINE, str(rec), str(DBC), str(work / "base.parquet")]
     b, bw = median_of(base, work, args.baseline_repeat)
     rows.append(("python-can + cantools script", b, bw, None))
@@ -120,15 +133,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:<42s} {med:9.2f}  " + ", ".join(f"{w:.2f}" for w in walls) + tgt)
     ratio = b / i
     print(f"ptoid ingest end to end: {ratio:.1f}× the python-can + cantools script "
-          f"(target ≥ 10×: {'ok' if ratio >= 10 else 'MISSED'})")
+          f"(target ≥ 10×: {'ok' if ratio >= 10 else 'MISSED'}); the first run on a machine "
+          f"(DBC not cached): {b / c:.1f}×")
     import pandas as pd
 
     a = pd.read_parquet(work / "ptoid.parquet")
     bb = pd.read_parquet(work / "base.parquet")
     print(f"tables: ptoid {len(a)} rows × {a.shape[1]}, baseline {len(bb)} rows × {bb.shape[1]}")
     if not args.keep:
-        import shutil
-
         shutil.rmtree(work, ignore_errors=True)
     return 0
 
