@@ -114,7 +114,7 @@ def h1_modal(table: pd.DataFrame, *, fmin: float = 0.3, fmax: float | None = Non
     band = (f >= fmin) & (f <= hi) & (coh > 0.5)
     if np.count_nonzero(band) < 8:
         raise IdentificationError(
-            f"too few coherent spectral lines (coherence > 0.5) between {fmin} and {hi} Hz: "
+            f"too few coherent spectral lines (coherence > 0.5) between {fmin:g} and {hi:g} Hz: "
             "the load torque does not excite the driveline there, or the record is too short")
     fb, hb, cb = f[band], h[band], coh[band]
     ipk = int(np.argmax(np.abs(hb)))
@@ -185,11 +185,11 @@ def output_only(table: pd.DataFrame, *, channel: str = "auto", fmin: float = 0.3
     hi = fs / 4 if fmax is None else fmax
     band = np.flatnonzero((f >= fmin) & (f <= hi))
     if band.size < 8:
-        raise IdentificationError(f"too few spectral lines between {fmin} and {hi} Hz")
+        raise IdentificationError(f"too few spectral lines between {fmin:g} and {hi:g} Hz")
     i = int(band[np.argmax(p[band])])
     if i in (band[0], band[-1]):
         raise IdentificationError(
-            f"the {channel} spectrum has no interior peak between {fmin} and {hi} Hz (largest "
+            f"the {channel} spectrum has no interior peak between {fmin:g} and {hi:g} Hz (largest "
             f"at the band edge {f[i]:.3g} Hz): no resonance is excited in the record")
     df = float(f[1] - f[0])
     f0 = float(f[i])
@@ -198,7 +198,7 @@ def output_only(table: pd.DataFrame, *, channel: str = "auto", fmin: float = 0.3
     flank = [p[int(np.argmin(np.abs(f - r * f0)))] for r in (0.5, 1.6)]
     if p[i] < 3 * max(flank):
         raise IdentificationError(
-            f"the {channel} spectrum has no resonance peak between {fmin} and {hi} Hz (its "
+            f"the {channel} spectrum has no resonance peak between {fmin:g} and {hi:g} Hz (its "
             f"largest line, {f0:.3g} Hz, is not 3× above its flanks): no mode is excited in "
             "the record")
     # half-power start value, then a least-squares fit of the one-mode spectrum in the log

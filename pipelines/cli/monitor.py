@@ -68,6 +68,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--divergence", type=float, default=0.5,
                    help="speed difference of overrun/slip, rad/s (default 0.5)")
     p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve ([sn_curve] table) for damage")
+    p.add_argument("--hysteresis", type=float, default=None, metavar="H",
+                   help="hysteresis gate of the rainflow count, N·m (default: the torque's "
+                        "noise gate, 6 x its noise SD measured on the first 10 s; 0 counts "
+                        "every reversal)")
     p.add_argument("--dead-after", type=float, default=5.0, metavar="S",
                    help="no frames for this long = dead bus, s (default 5)")
     p.set_defaults(func=run)
@@ -121,6 +125,9 @@ def _summary(res: MonitorResult, where: str, path: Path | None) -> str:
     text = (f"{where}: {res.status}: {res.frames:,} frames, {res.samples:,} samples, "
             f"{res.total_count:g} cycles, natural frequency {fn}, alarms: "
             f"{a['torque_limit']} torque, {a['overrun']} overrun, {a['slip']} slip")
+    if res.gate_note:
+        text += f"\n  cycles counted with the {res.gate_note}" if res.gate_note.startswith(
+            "hysteresis gate ") else f"\n  {res.gate_note}"
     if path is not None:
         text += f"; result {path}"
     return text
@@ -157,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
         raise PtoidError(f"{rec}: no such file")
     settings = MonitorSettings(window=args.window, every=args.every,
                                limit_torque=args.limit_torque, zero_torque=args.zero_torque,
-                               divergence=args.divergence)
+                               divergence=args.divergence, hysteresis=args.hysteresis)
     curve = _curve(args.sn) if args.sn else None
     monitor = Monitor(_signals(args), settings, sn_curve=curve)
     if args.recording is not None:

@@ -106,6 +106,14 @@ class MonitorSettings:
         Welch resolution of the sliding spectrum, Hz (default 2.5/window).
     fmin, fmax : float or None
         Band searched for the mode, Hz.
+    hysteresis : float or None
+        Hysteresis gate of the rainflow count, N·m; ``None`` (default): the torque's own
+        noise gate (:func:`ident.fatigue.noise_gate`), measured on the first
+        ``gate_window`` seconds of the grid (exactly, however the stream arrives) before
+        counting starts (the samples are held, then counted); 0 counts every reversal.
+    gate_window : float
+        Recording time the noise gate is measured on, s (a record shorter than it is
+        measured whole, as ``ptoid fatigue`` does).
     """
 
     window: float = 10.0
@@ -119,16 +127,22 @@ class MonitorSettings:
     resolution: float | None = None
     fmin: float = 0.3
     fmax: float | None = None
+    hysteresis: float | None = None
+    gate_window: float = 10.0
 
     def __post_init__(self) -> None:
         for name in ("window", "every", "zero_torque", "divergence", "plateau_rate",
-                     "rate_span", "min_event"):
+                     "rate_span", "min_event", "gate_window"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"must be a finite number > 0; got {v!r}", field=name)
         if self.limit_torque is not None and not self.limit_torque > 0:
             raise ConfigError(f"must be > 0 N·m; got {self.limit_torque!r}",
                               field="limit_torque")
+        if self.hysteresis is not None and not (math.isfinite(self.hysteresis)
+                                                and self.hysteresis >= 0):
+            raise ConfigError(f"must be a number ≥ 0 N·m; got {self.hysteresis!r}",
+                              field="hysteresis")
 
 
 @dataclass
@@ -290,6 +304,10 @@ class MonitorResult:
         Newest grid values (SI) of the mapped channels.
     warnings : list of str
         Conditions under which the counts may differ from the batch ``ptoid fatigue``.
+    hysteresis_Nm : float
+        The hysteresis gate of the count, N·m.
+    gate_note : str
+        Where the gate came from.
     status : str
         ``"running"``, ``"interrupted"``, ``"end of recording"``, ``"stopped"`` or
         ``"dead bus"``.
@@ -310,6 +328,8 @@ class MonitorResult:
     last: dict[str, float]
     warnings: list[str] = field(default_factory=list)
     status: str = "running"
+    hysteresis_Nm: float = 0.0
+    gate_note: str = ""
 
     @property
     def total_count(self) -> float:
@@ -322,6 +342,7 @@ class MonitorResult:
         out: dict[str, Any] = {
             "status": self.status, "time_s": self.time_s, "frames": self.frames,
             "samples": self.samples, "rate_hz": self.rate_hz,
+            "hysteresis_Nm": self.hysteresis_Nm, "gate_note": self.gate_note,
             "total_count": self.total_count, "n_cycle_records": len(c) if c else 0,
             "max_range_Nm": float(c.range.max()) if c is not None and len(c) else 0.0,
             "del_Nm": self.del_Nm, "damage": self.damage,
@@ -434,7 +455,14 @@ class Monitor:
         self._last_ns: dict[str, int] = {}
         self._now: int | None = None
         self.frames = 0
-        self.counter = F.RainflowCounter(nan_policy="split")
+        #: the rainflow counter, once the gate is known (:meth:`_count`)
+        self.counter: F.RainflowCounter | None = None
+        self.gate: F.Gate | None = None
+        self._gate_held: list[tuple[np.ndarray, np.ndarray]] = []
+        self._gate_n = 0
+        if self.settings.hysteresis is not None:
+            self.counter = F.RainflowCounter(hysteresis=self.settings.hysteresis,
+                                             nan_policy="split")
         self._use_speeds = {"speed_in", "speed_out"} <= set(self.channels)
         self.spectrum: SlidingSpectrum | None = None
         self.alarms: AlarmDetector | None = None
@@ -562,9 +590,36 @@ class Monitor:
         if c == "torque":
             g = self._rs[c].grid(start, start + vals.size)
             assert self.t_start is not None
-            self.counter.process(vals, (g - self.t_start) / 1e9)
+            self._count(vals, (g - self.t_start) / 1e9)
         self._pending[c].append(vals)
         self._done[c] = start + vals.size
+
+    def _count(self, vals: np.ndarray, t: np.ndarray) -> None:
+        """Count torque samples; until the noise gate is known they are held (at most
+        ``gate_window`` s of them), then the gate is measured and they are counted."""
+        if self.counter is not None:
+            self.counter.process(vals, t)
+            return
+        self._gate_held.append((vals, t))
+        self._gate_n += vals.size
+        assert self.rate_hz is not None
+        if self._gate_n >= self.settings.gate_window * self.rate_hz:
+            self.counter = self._gated_counter()
+            self._gate_held, self._gate_n = [], 0
+
+    def _gated_counter(self) -> F.RainflowCounter:
+        """A counter with the noise gate of the held samples, fed with them (the held
+        samples stay held: :meth:`result` calls this for a snapshot)."""
+        x = np.concatenate([v for v, _ in self._gate_held]) if self._gate_held else \
+            np.zeros(0)
+        assert self.rate_hz is not None
+        # exactly the first gate_window s of the grid, however the stream was chunked
+        self.gate = F.noise_gate(x[:max(int(round(self.settings.gate_window * self.rate_hz)),
+                                        1)])
+        cnt = F.RainflowCounter(hysteresis=self.gate.hysteresis, nan_policy="split")
+        for v, t in self._gate_held:
+            cnt.process(v, t)
+        return cnt
 
     def _take(self, c: str, n: int) -> np.ndarray:
         dq = self._pending[c]
@@ -636,6 +691,10 @@ class Monitor:
             assert self.alarms is not None
             self.alarms.close(n)
             self._estimate_modal()
+            if self.counter is None and self._gate_held:
+                # a record shorter than the gate window: the gate of all of it
+                self.counter = self._gated_counter()
+                self._gate_held, self._gate_n = [], 0
             dropped = {c: rs.dropped_ for c, rs in self._rs.items() if rs.dropped_}
             if dropped:
                 self.warnings.append(
@@ -653,15 +712,19 @@ class Monitor:
         cycles = None
         dels: dict[str, float] = {}
         damage = None
-        if self.counter.n_samples_ and self.rate_hz:
+        counter = self.counter
+        if counter is None and self._gate_held:
+            counter = self._gated_counter()  # a snapshot with the gate measured so far
+        n_counted = int(counter.n_samples_) if counter is not None else 0
+        if counter is not None and n_counted and self.rate_hz:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", F.FatigueWarning)
                 try:
-                    cycles = self.counter.result()
+                    cycles = counter.result()
                 except F.SignalError:
                     cycles = None
             if cycles is not None:
-                neq = max(self.counter.n_samples_ - 1, 1) / self.rate_hz
+                neq = max(n_counted - 1, 1) / self.rate_hz
                 vals = np.atleast_1d(F.damage_equivalent_load(cycles, list(DEL_EXPONENTS),
                                                               neq))
                 dels = {f"m={m:g}": float(v) for m, v in zip(DEL_EXPONENTS, vals,
@@ -672,14 +735,23 @@ class Monitor:
         alarms = self.alarms
         t_s = (self._aligned - 1) / self.rate_hz if self.rate_hz and self._aligned else 0.0
         return MonitorResult(
-            time_s=t_s, frames=self.frames, samples=int(self.counter.n_samples_),
+            time_s=t_s, frames=self.frames, samples=n_counted,
             rate_hz=float(self.rate_hz or float("nan")), cycles=cycles, del_Nm=dels,
             damage=damage, natural_frequency_hz=modal[0] if modal else None,
             damping_ratio=modal[1] if modal else None, spectral_note=self._modal_note,
             alarms=dict(alarms.counts) if alarms else
             {"torque_limit": 0, "overrun": 0, "slip": 0},
             events=list(alarms.events) if alarms else [], last=dict(self._last),
-            warnings=list(self.warnings), status=status)
+            warnings=list(self.warnings), status=status,
+            hysteresis_Nm=float(counter.hysteresis) if counter is not None else 0.0,
+            gate_note=self._gate_note())
+
+    def _gate_note(self) -> str:
+        if self.settings.hysteresis is not None:
+            return f"hysteresis gate {self.settings.hysteresis:g} N·m (given)"
+        if self.gate is None:
+            return "hysteresis gate: measured once the first samples have arrived"
+        return self.gate.describe()
 
 
 # -- output files ------------------------------------------------------------------------

@@ -39,11 +39,12 @@ VIRTUAL_LIMIT = ("python-can's virtual bus is per process: a sender in another p
 
 
 def _batch_cycles(name: str) -> F.Cycles:
-    """The count `ptoid fatigue REC --nan split --hysteresis 0` makes: every reversal of the
-    ingested torque column (the monitor has no noise gate)."""
+    """The count `ptoid fatigue REC` makes: the ingested torque column with its own noise
+    gate (the monitor measures the same gate; these records are shorter than its window)."""
     table = ingest(DATA / name, DATA / f"{name}.signals.toml").table
-    return F.rainflow(table["torque"].to_numpy(float), table["time"].to_numpy(float),
-                      nan_policy="split")
+    tq = table["torque"].to_numpy(float)
+    return F.rainflow(tq, table["time"].to_numpy(float), nan_policy="split",
+                      hysteresis=F.noise_gate(tq).hysteresis)
 
 
 def _same(a: F.Cycles | None, b: F.Cycles) -> None:

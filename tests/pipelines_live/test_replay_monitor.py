@@ -41,10 +41,12 @@ def _signals(name: str) -> Path:
 
 
 def _batch_cycles(name: str) -> F.Cycles:
-    """What `ptoid fatigue REC --signals MAP --nan split` counts: the ingested torque column."""
+    """What `ptoid fatigue REC --signals MAP` counts: the ingested torque column with its own
+    noise gate (the monitor measures the same gate)."""
     table = ingest(DATA / name, _signals(name)).table
-    return F.rainflow(table["torque"].to_numpy(float), table["time"].to_numpy(float),
-                      nan_policy="split")
+    tq = table["torque"].to_numpy(float)
+    return F.rainflow(tq, table["time"].to_numpy(float), nan_policy="split",
+                      hysteresis=F.noise_gate(tq).hysteresis)
 
 
 def _assert_same_cycles(a: F.Cycles | None, b: F.Cycles) -> None:
@@ -187,10 +189,12 @@ def test_cli_from_writes_result_equal_to_fatigue(tmp_path: Path) -> None:
     lines = (out / "estimates.jsonl").read_text().splitlines()
     assert len(lines) == 6  # every 0.5 s of a 3 s record
     assert json.loads(lines[-1])["status"] == "running"
-    # the monitor counts every reversal (it has no noise gate yet): so does this count
+    # the monitor measures the same noise gate as ptoid fatigue (a 3 s record is shorter
+    # than its gate window, so it is measured on the whole record)
     assert main(["fatigue", str(DATA / name), "--signals", str(_signals(name)), "--nan",
-                 "split", "--hysteresis", "0", "--json", str(tmp_path / "f.json")]) == 0
+                 "split", "--json", str(tmp_path / "f.json")]) == 0
     batch = json.loads((tmp_path / "f.json").read_text())
+    assert res["hysteresis_Nm"] == batch["hysteresis_Nm"] > 0
     assert res["total_count"] == batch["total_count"]
     assert res["n_cycle_records"] == batch["n_cycle_records"]
     assert res["alarms"]["torque_limit"] > 0
@@ -205,3 +209,23 @@ def test_alarms_on_the_synthetic_cases() -> None:
     assert r["overrun.blf"]["overrun"] > 0 and r["overrun.blf"]["slip"] == 0
     assert r["slip.blf"]["slip"] > 0 and r["slip.blf"]["overrun"] == 0
     assert r["linear.blf"] == {"torque_limit": 0, "overrun": 0, "slip": 0}
+
+
+def test_gate_is_measured_on_the_first_window_then_fixed() -> None:
+    """With a gate window shorter than the record the monitor holds the first second,
+    measures the noise gate on it and counts everything with that gate; --hysteresis
+    (settings.hysteresis) overrides it, 0 counting every reversal."""
+    name = "slip.blf"
+    res = monitor_recording(DATA / name, Monitor(_signals(name),
+                                                 MonitorSettings(gate_window=1.0)))
+    table = ingest(DATA / name, _signals(name)).table
+    tq = table["torque"].to_numpy(float)
+    gate = F.noise_gate(tq[:1000])  # the first second of the 1 kHz grid
+    assert res.hysteresis_Nm == pytest.approx(gate.hysteresis, rel=1e-12)
+    assert res.gate_note == gate.describe()
+    ref = F.rainflow(tq, table["time"].to_numpy(float), nan_policy="split",
+                     hysteresis=gate.hysteresis)
+    _assert_same_cycles(res.cycles, ref)
+    exact = monitor_recording(DATA / name, Monitor(_signals(name),
+                                                   MonitorSettings(hysteresis=0.0)))
+    assert exact.total_count > 20 * res.total_count and exact.hysteresis_Nm == 0.0
