@@ -8,6 +8,20 @@ from __future__ import annotations
 import numpy as np
 
 
+def _mad_sd(x: np.ndarray, order: int, var_factor: float) -> float:
+    """Robust SD of white noise from the MAD of the ``order``-th differences, whose
+    variance is ``var_factor``·σ²; differences across a NaN are left out."""
+    if x.size < order + 3:
+        return 0.0
+    d = np.diff(x, order)
+    if not np.isfinite(d).all():
+        d = d[np.isfinite(d)]
+        if d.size < 3:
+            return 0.0
+    mad = float(np.median(np.abs(d - np.median(d))))
+    return 1.4826 * mad / float(np.sqrt(var_factor))
+
+
 def noise_scale(x: np.ndarray) -> float:
     """Noise standard deviation of a sampled signal from its second differences (robust MAD).
 
@@ -15,15 +29,7 @@ def noise_scale(x: np.ndarray) -> float:
     σ·√6; a smooth signal sampled fast adds little to them. Units of ``x``; differences
     across a NaN are left out.
     """
-    if x.size < 5:
-        return 0.0
-    d2 = np.diff(x, 2)
-    if not np.isfinite(d2).all():
-        d2 = d2[np.isfinite(d2)]
-        if d2.size < 3:
-            return 0.0
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return 1.4826 * mad / np.sqrt(6.0)
+    return _mad_sd(x, 2, 6.0)
 
 
 def noise_scale3(x: np.ndarray) -> float:
@@ -31,15 +37,7 @@ def noise_scale3(x: np.ndarray) -> float:
     σ gives third differences of SD σ·√20. It suppresses a smooth signal more than
     :func:`noise_scale` does, so the two agree on a record whose sample-to-sample changes
     are noise, and this one is lower where the signal reaches them."""
-    if x.size < 6:
-        return 0.0
-    d3 = np.diff(x, 3)
-    if not np.isfinite(d3).all():
-        d3 = d3[np.isfinite(d3)]
-        if d3.size < 3:
-            return 0.0
-    mad = float(np.median(np.abs(d3 - np.median(d3))))
-    return 1.4826 * mad / np.sqrt(20.0)
+    return _mad_sd(x, 3, 20.0)
 
 
 def quantisation_step(x: np.ndarray) -> float:

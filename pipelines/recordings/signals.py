@@ -154,49 +154,77 @@ def signal_map_from_dict(data: dict[str, Any], source: str = "<dict>",
     base : Path, optional
         Folder that relative DBC paths are resolved against (the file's folder).
     """
-    _unknown(set(data), _TOP_KEYS, "", source)
+    problems: list[ConfigError] = []
+    try:
+        _unknown(set(data), _TOP_KEYS, "", source)
+    except ConfigError as exc:
+        problems.append(exc)
     chans = data.get("channels")
     if not isinstance(chans, dict) or not chans:
         raise ConfigError("no [channels.*] tables: map at least one of "
                           f"{', '.join(CANONICAL)}", field="channels", source=source)
     out: dict[str, ChannelSpec] = {}
     for name, spec in chans.items():
-        where = f"channels.{name}"
-        if name not in CANONICAL:
-            close = difflib.get_close_matches(name, CANONICAL, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(f"unknown channel {name!r}{hint}; canonical channels: "
-                              f"{', '.join(CANONICAL)}", field=where, source=source)
-        if not isinstance(spec, dict):
-            raise ConfigError("expected a table with source = ...", field=where, source=source)
-        _unknown(set(spec), _CH_KEYS, where + ".", source)
-        src = spec.get("source")
-        if not isinstance(src, str) or not src.strip():
-            raise ConfigError("missing source (\"Message.Signal\", \"/topic.field\" or a "
-                              "column name)", field=where + ".source", source=source)
-        unit = spec.get("unit")
-        if unit is not None and not isinstance(unit, str):
-            raise ConfigError(f"expected a unit name, found {unit!r}", field=where + ".unit",
-                              source=source)
-        ch = ChannelSpec(
-            name=name, source=src.strip(), unit=unit,
-            ratio=_num(spec.get("ratio", 1.0), where + ".ratio", source, positive=True),
-            scale=_num(spec.get("scale", 1.0), where + ".scale", source),
-            source_address=(None if spec.get("source_address") is None else
-                            int(_num(spec["source_address"], where + ".source_address",
-                                     source))),
-            state=bool(spec.get("state", False)),
-        )
-        if ch.scale == 0:
-            raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
-        if unit is not None:
-            try:
-                si_factor(unit, ch.quantity, where=f"{where}.unit")
-            except ConfigError as exc:
-                raise ConfigError(str(exc).split(": ", 1)[1], field=f"{where}.unit",
-                                  source=source) from None
-        out[name] = ch
+        try:
+            out[name] = _channel_spec(name, spec, source)
+        except ConfigError as exc:  # every channel's problem is reported at once
+            problems.append(exc)
+    try:
+        rest = _settings(data, source, base)
+    except ConfigError as exc:
+        problems.append(exc)
+    if len(problems) == 1:
+        raise problems[0]
+    if problems:
+        lines = [str(e).removeprefix(f"{source}: ") for e in problems]
+        raise ConfigError(f"{len(problems)} problems:\n" + "\n".join(f"  - {ln}" for ln in lines),
+                          source=source)
+    return SignalMap(out, *rest)
 
+
+def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
+    """One ``[channels.NAME]`` table, validated."""
+    where = f"channels.{name}"
+    if name not in CANONICAL:
+        close = difflib.get_close_matches(name, CANONICAL, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"unknown channel {name!r}{hint}; canonical channels: "
+                          f"{', '.join(CANONICAL)}", field=where, source=source)
+    if not isinstance(spec, dict):
+        raise ConfigError("expected a table with source = ...", field=where, source=source)
+    _unknown(set(spec), _CH_KEYS, where + ".", source)
+    src = spec.get("source")
+    if not isinstance(src, str) or not src.strip():
+        raise ConfigError("missing source (\"Message.Signal\", \"/topic.field\" or a "
+                          "column name)", field=where + ".source", source=source)
+    unit = spec.get("unit")
+    if unit is not None and not isinstance(unit, str):
+        raise ConfigError(f"expected a unit name, found {unit!r}", field=where + ".unit",
+                          source=source)
+    ch = ChannelSpec(
+        name=name, source=src.strip(), unit=unit,
+        ratio=_num(spec.get("ratio", 1.0), where + ".ratio", source, positive=True),
+        scale=_num(spec.get("scale", 1.0), where + ".scale", source),
+        source_address=(None if spec.get("source_address") is None else
+                        int(_num(spec["source_address"], where + ".source_address",
+                                 source))),
+        state=bool(spec.get("state", False)),
+    )
+    if ch.scale == 0:
+        raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
+    if unit is not None:
+        try:
+            si_factor(unit, ch.quantity, where=f"{where}.unit")
+        except ConfigError as exc:
+            raise ConfigError(str(exc).split(": ", 1)[1], field=f"{where}.unit",
+                              source=source) from None
+    return ch
+
+
+def _settings(data: dict[str, Any], source: str, base: Path | None
+              ) -> tuple[tuple[str, ...], dict[str, tuple[str, ...]], str, str, float | None,
+                         float | None, str, str]:
+    """The map's settings beside the channels: DBC lists, MCAP, table and resampling."""
     def paths(v: Any, where: str) -> tuple[str, ...]:
         items = [v] if isinstance(v, str) else v
         if not isinstance(items, list) or not all(isinstance(p, str) for p in items):
@@ -230,8 +258,8 @@ def signal_map_from_dict(data: dict[str, Any], source: str = "<dict>",
                                                   positive=True)
     gap = None if "max_gap_s" not in rs else _num(rs["max_gap_s"], "resample.max_gap_s",
                                                    source, positive=True)
-    return SignalMap(out, dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap,
-                     source, str(interp))
+    return (dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap, source,
+            str(interp))
 
 
 def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:

@@ -118,7 +118,16 @@ def load_database(source: DbcSource, strict: bool = True) -> tuple[Database, str
 def _checked_path(source: str | os.PathLike[str]) -> Path:
     path = Path(source)
     if not path.exists():
-        raise DbcError(f"DBC file not found: {path}")
+        folder = path.parent if str(path.parent) else Path(".")
+        try:
+            there = sorted(p.name for p in folder.iterdir()
+                           if p.suffix.lower() in (".dbc", ".arxml", ".kcd", ".sym"))
+        except OSError:
+            there = []
+        found = (f"{len(there)} database file(s) there: {', '.join(there[:10])}"
+                 if there else "no .dbc file there")
+        raise DbcError(f"DBC file not found: {path} (looked in {folder.resolve()}: {found}; "
+                       "the dbc paths of a channel map are relative to the map's folder)")
     if not path.is_file():
         raise DbcError(f"DBC path is not a file: {path}")
     return path
@@ -490,11 +499,16 @@ class CanDecoder:
                 for p in s.plans:
                     plans[id(p)] = (p, list(p.signals))
             return plans
+        unknown = [name for name in names
+                   if self._index.get(self._alias.get(name, name)) is None]
+        if len(unknown) == 1:
+            raise UnknownSignalError(self._unknown_message(unknown[0]))
+        if unknown:  # every one at once, each with its suggestion
+            raise UnknownSignalError(f"{len(unknown)} sources are not in the DBC:\n" + "\n".join(
+                f"  - {self._unknown_message(name)}" for name in unknown))
         for name in names:
-            key = self._alias.get(name, name)
-            hit = self._index.get(key)
-            if hit is None:
-                raise UnknownSignalError(self._unknown_message(name))
+            hit = self._index.get(self._alias.get(name, name))
+            assert hit is not None
             p, sig = hit
             entry = plans.setdefault(id(p), (p, []))
             if sig not in entry[1]:
