@@ -57,7 +57,13 @@ def write_table(res: Any, out: Path) -> None:
         if suffix == ".parquet":
             df.to_parquet(tmp, index=False)
         else:
-            df.to_csv(tmp, index=False)
+            # a CSV carries no metadata: its headers state the SI units, so that reading it
+            # back (without a map) needs no guess
+            from pipelines.recordings.units import CHANNEL_QUANTITY, SI_UNIT
+
+            heads = {c: (f"{c} [s]" if c == "time" else f"{c} [{SI_UNIT[CHANNEL_QUANTITY[c]]}]"
+                         if c in CHANNEL_QUANTITY else c) for c in map(str, df.columns)}
+            df.rename(columns=heads).to_csv(tmp, index=False)
     tmp.replace(out)
 
 

@@ -36,6 +36,7 @@ from pipelines.recordings.resample import (
     resample,
 )
 from pipelines.recordings.signals import SignalMap, load_signal_map
+from pipelines.recordings.units import plausibility
 from sim.errors import ConfigError
 
 if TYPE_CHECKING:  # pandas is imported when a table is asked for (0.3 s): not by `ptoid ingest`
@@ -290,6 +291,9 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
                             f"median intervals, longest {checks.longest_gap_ns / 1e9:.3f} s); "
                             "the gaps stay NaN")
         t, v = clean_order(t, v * factor, checks)
+        odd = plausibility(ch.name, v, ch.unit or s.unit or "")
+        if odd:
+            warnings.append(odd)
         na = int(np.count_nonzero(np.asarray(flag) == FLAG_NOT_AVAILABLE)) if flag is not None \
             else 0
         er = int(np.count_nonzero(np.asarray(flag) == FLAG_ERROR)) if flag is not None else 0
@@ -392,5 +396,69 @@ def read_signal_table(path: str | os.PathLike[str],
     except Exception as exc:  # pandas/pyarrow raise many types for a bad file
         raise RecordingError(f"{p}: cannot read the table ({type(exc).__name__}: {exc})"
                              ) from None
+    df = table_in_si(df, p)
     validate_signal_table(df, required=required, source=str(p), uniform=uniform)
     return df
+
+
+def table_in_si(df: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """A CSV/Parquet signal table read without a channel map, in SI: units are never
+    guessed. A table ``ptoid ingest`` wrote (Parquet with its ``attrs``) is SI already;
+    otherwise every canonical column states its unit in its header, ``torque [N·m]``,
+    ``speed_in [rpm]``, ``time [s]`` (converted here, the header renamed to the bare name).
+    A canonical column without one is an error that lists what was found; values that do
+    not fit their unit are warned about (``df.attrs["warnings"]``, and the log).
+
+    Raises
+    ------
+    ConfigError
+        Canonical columns without a unit, or a unit that measures something else.
+    """
+    import logging
+    import re
+
+    import pandas as pd
+
+    from pipelines.recordings.units import CHANNEL_QUANTITY, si_factor
+
+    if "rate_hz" in df.attrs and "source" in df.attrs:
+        return df  # written by ptoid ingest: SI with its provenance
+    head = re.compile(r"^\s*([^\[\]]+?)\s*\[([^\]]*)\]\s*$")
+    rename: dict[str, str] = {}
+    scale: dict[str, float] = {}
+    no_unit: list[str] = []
+    for c in map(str, df.columns):
+        m = head.match(c)
+        bare, unit = (m.group(1), m.group(2).strip()) if m else (c, "")
+        if bare == "time":
+            if unit and unit not in ("s", "sec", "seconds"):
+                raise ConfigError(f"column {c!r}: time must be in s (found {unit!r})",
+                                  source=str(path))
+            rename[c] = "time"
+        elif bare in CHANNEL_QUANTITY:
+            if not unit:
+                no_unit.append(c)
+                continue
+            scale[bare] = si_factor(unit, CHANNEL_QUANTITY[bare], where=f"column {c!r}")
+            rename[c] = bare
+    if no_unit:
+        raise ConfigError(
+            f"no unit for column(s) {', '.join(no_unit)} (columns found: "
+            f"{', '.join(map(str, df.columns))}); ptoid never guesses units: name them in the "
+            "header, e.g. 'torque [N·m]', 'speed_in [rpm]', 'speed_out [rad/s]', or map the "
+            "columns with --signals signals.toml (unit = ...)", source=str(path))
+    out = df.rename(columns=rename)
+    warns = []
+    for bare, f in scale.items():
+        if not pd.api.types.is_numeric_dtype(out[bare]):
+            continue  # text cells: the table's validation names the first one
+        if f != 1.0:
+            out[bare] = out[bare].astype(float) * f
+        unit = next(c for c, b in rename.items() if b == bare)
+        odd = plausibility(bare, out[bare].to_numpy(dtype=float), unit)
+        if odd:
+            warns.append(f"{path.name}: {odd}")
+            logging.getLogger("ptoid.ingest").warning("%s: %s", path.name, odd)
+    if warns:
+        out.attrs["warnings"] = warns
+    return out

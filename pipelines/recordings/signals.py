@@ -18,7 +18,7 @@ Example::
     max_gap_s = 0.05                       # longer gaps become NaN (default 3 intervals)
     interpolation = "cubic"                # slower channels onto the grid: cubic | linear
     [channels.torque]
-    source = "PtoTorque.Torque"            # "Message.Signal" | "/topic.field.path" | column
+    source = "PtoTorque.ShaftTorque"       # "Message.Signal" | "/topic.field.path" | column
     unit = "N·m"                           # default: the DBC's unit
     scale = 1.0                            # e.g. -1 for a reversed sensor
     [channels.speed_in]
@@ -281,6 +281,7 @@ TEMPLATE = '''# ptoid channel map: which recorded source feeds which canonical c
 #   speed_out (machine side); optional angle_in, angle_out, load_torque, drive_torque.
 # `ptoid channels RECORDING [--dbc FILE]` lists what a recording contains.
 
+# `ptoid init-signals RECORDING [--dbc FILE]` proposes a map from a recording's own sources.
 # CAN recordings: the DBC file(s), relative to this file (or [dbc_per_bus] bus = [files])
 dbc = ["{dbc}"]
 
@@ -318,8 +319,10 @@ ratio = 1.0
 def template(kind: str = "can") -> str:
     """A commented ``signals.toml`` template for a CAN, MCAP or table recording."""
     if kind == "can":
-        return TEMPLATE.format(dbc="ptoid_synthetic.dbc", torque="PtoTorque.Torque",
-                               speed_in="EEC1.EngineSpeed", speed_out="RearPTO.Speed",
+        # the names of the shipped data/dbc/ptoid_synthetic.dbc; `ptoid init-signals
+        # RECORDING --dbc FILE` proposes those of a recording instead
+        return TEMPLATE.format(dbc="EDIT-path-to-your.dbc", torque="PtoTorque.ShaftTorque",
+                               speed_in="EEC1.EngSpeed", speed_out="RearPTO.RearPTOSpeed",
                                ratio_in="3.52")
     if kind == "mcap":
         return TEMPLATE.format(dbc="", torque="/rig/torque.value",

@@ -14,7 +14,7 @@ from pipelines.cli.main import main
 def table(tmp_path):
     t = np.arange(4000) * 1e-3
     tq = 500 + 80 * np.cumsum(np.random.default_rng(2).standard_normal(4000))
-    df = pd.DataFrame({"time": t, "torque": tq})
+    df = pd.DataFrame({"time": t, "torque [N·m]": tq})
     df.to_csv(tmp_path / "run.csv", index=False)
     df.to_parquet(tmp_path / "run.parquet")
     return tmp_path, tq
@@ -60,17 +60,17 @@ def test_missing_channel(table, capsys):
 
 
 def test_non_numeric_and_constant_channel(tmp_path, capsys):
-    pd.DataFrame({"time": [0, 1, 2], "torque": ["1", "x", "3"]}).to_csv(tmp_path / "a.csv")
+    pd.DataFrame({"time": [0, 1, 2], "torque [N·m]": ["1", "x", "3"]}).to_csv(tmp_path / "a.csv")
     assert main(["fatigue", str(tmp_path / "a.csv"), "--json", str(tmp_path / "o.json")]) == 2
     assert "not numeric: row 1" in capsys.readouterr().err
-    pd.DataFrame({"time": [0, 1, 2], "torque": [5.0, 5, 5]}).to_csv(tmp_path / "b.csv")
+    pd.DataFrame({"time": [0, 1, 2], "torque [N·m]": [5.0, 5, 5]}).to_csv(tmp_path / "b.csv")
     assert main(["fatigue", str(tmp_path / "b.csv"), "--json", str(tmp_path / "o.json")]) == 2
     assert "constant" in capsys.readouterr().err
 
 
 def test_nan_channel(tmp_path, capsys):
     # an interior NaN splits the record (the default, as the report); --nan raise stops
-    pd.DataFrame({"time": [0, 1, 2, 3, 4, 5], "torque": [1.0, 4, None, 3, 1, 5]}).to_csv(
+    pd.DataFrame({"time": [0, 1, 2, 3, 4, 5], "torque [N·m]": [1.0, 4, None, 3, 1, 5]}).to_csv(
         tmp_path / "n.csv")
     assert main(["fatigue", str(tmp_path / "n.csv"), "--nan", "raise", "--json",
                  str(tmp_path / "o.json")]) == 2

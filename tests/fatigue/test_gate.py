@@ -72,7 +72,7 @@ def test_gate_ignores_nan_runs() -> None:
 def sine_csv(tmp_path: Path) -> Path:
     t, x = _sine()
     p = tmp_path / "run.csv"
-    pd.DataFrame({"time": t, "torque": x}).to_csv(p, index=False)
+    pd.DataFrame({"time": t, "torque [N·m]": x}).to_csv(p, index=False)
     return p
 
 

@@ -208,7 +208,7 @@ def test_cli_levels_and_resolution(tmp_path, capsys):
     from pipelines.cli.main import main
 
     tq = 500 + 80 * _walk(2, 4000)
-    pd.DataFrame({"time": np.arange(4000) * 1e-3, "torque": tq}).to_csv(
+    pd.DataFrame({"time": np.arange(4000) * 1e-3, "torque [N·m]": tq}).to_csv(
         tmp_path / "run.csv", index=False)
     for opt, val, kw in (("--levels", "64", {"levels": 64}),
                          ("--resolution", "25", {"resolution": 25.0})):

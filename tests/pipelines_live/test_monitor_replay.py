@@ -161,9 +161,10 @@ def test_replay_cli_virtual_says_who_can_hear_it(capsys: pytest.CaptureFixture[s
 
 def test_udp_multicast_between_processes(tmp_path: Path) -> None:
     """A `ptoid replay --interface udp_multicast` process, a monitor here: every frame
-    arrives (receivers stamp on arrival, so the counts are not compared). At the recorded
-    speed (2.3 k frames/s): UDP loses frames when the receiver falls behind, which python-can
-    (one system call per frame) does here from about 4 k frames/s."""
+    arrives (receivers stamp on arrival, so the counts are not compared). At a quarter of
+    the recorded speed (about 570 frames/s): UDP loses frames when the receiver falls
+    behind, which python-can (one system call per frame) does from about 4 k frames/s on an
+    idle machine, and at the recorded 2.3 k frames/s on a busy one (CI's two cores)."""
     lines = (DATA / "overrun.log").read_text().splitlines()
     rec = tmp_path / "first-second.log"  # the first 1 s of the candump log: a shorter test
     t0 = float(lines[0].split(")")[0].strip("("))
@@ -184,7 +185,7 @@ def test_udp_multicast_between_processes(tmp_path: Path) -> None:
             env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
             proc = subprocess.run(
                 [sys.executable, "-m", "pipelines.cli.main", "replay", str(rec),
-                 "--interface", "udp_multicast", "--channel", UDP_GROUP_IPV4, "--rate", "1"],
+                 "--interface", "udp_multicast", "--channel", UDP_GROUP_IPV4, "--rate", "0.25"],
                 capture_output=True, text=True, cwd=ROOT, env=env, timeout=60)
         finally:
             stop.set()

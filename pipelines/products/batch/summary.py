@@ -220,7 +220,8 @@ CSS = ("body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;ma
        "table{border-collapse:collapse;font-size:13px;margin:.5em 0 1.2em}"
        "td,th{border:1px solid #ddd;padding:3px 7px;text-align:left;vertical-align:middle;"
        "font-variant-numeric:tabular-nums}th{background:#f4f4f4}td.num{text-align:right;"
-       "white-space:nowrap}td.out{background:#fdd;font-weight:bold;text-align:right;white-space:nowrap}tr.err td{background:#fee}"
+       "white-space:nowrap}td.out{background:#fdd;font-weight:bold;text-align:right;"
+       "white-space:nowrap}tr.err td{background:#fee}"
        ".meta{color:#666;font-size:.9em}.ci{color:#666;font-size:.9em}"
        "td.spark{padding:0 4px}td.spark img{display:block}"
        ".scroll{overflow-x:auto;max-width:100%}")

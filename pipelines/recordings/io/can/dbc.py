@@ -504,7 +504,8 @@ class CanDecoder:
         if len(unknown) == 1:
             raise UnknownSignalError(self._unknown_message(unknown[0]))
         if unknown:  # every one at once, each with its suggestion
-            raise UnknownSignalError(f"{len(unknown)} sources are not in the DBC:\n" + "\n".join(
+            raise UnknownSignalError(f"{len(unknown)} sources are not in the DBC "
+                                     f"({', '.join(map(repr, unknown))}):\n" + "\n".join(
                 f"  - {self._unknown_message(name)}" for name in unknown))
         for name in names:
             hit = self._index.get(self._alias.get(name, name))
