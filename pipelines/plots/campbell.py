@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim.errors import ConfigError
 from sim.fleet import CampbellResult
 from sim.units import RAD_S_TO_RPM
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def margin_label(margin: float, mode: int, n_modes: int) -> str:
@@ -49,10 +53,24 @@ def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
     if not out.parent.exists():
         raise ConfigError(f"output directory {str(out.parent)!r} does not exist",
                           field="--plot")
+    fig = campbell_figure(result, title=title)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+def campbell_figure(result: CampbellResult, *, title: str | None = None) -> Figure:
+    """The interference diagram of ``result`` as a matplotlib Figure (see
+    :func:`plot_campbell`); the legend sits right of the axes, off the lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     band = result.band
     n_top = result.max_speed * RAD_S_TO_RPM
     speed = np.linspace(0.0, result.max_speed, 200)
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig, ax = plt.subplots(figsize=(10, 5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     f_top = 0.0
     for m in range(band.n_modes):
@@ -78,9 +96,7 @@ def plot_campbell(result: CampbellResult, path: str | os.PathLike[str], *,
     ax.set_xlabel("p.t.o. speed (rev/min)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(title or "Interference diagram: natural-frequency bands and excitation orders")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return fig

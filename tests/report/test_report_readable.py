@@ -127,18 +127,31 @@ def _all_figures(res: ReportResult) -> dict[str, Figure]:
     t = table["time"].to_numpy(dtype=float)
     cyc = F.rainflow(table["torque"].to_numpy(dtype=float), t, method="astm",
                      residue="half", nan_policy="split")
-    return {"time": G.time_traces_figure(table, trace),
+    figs = {"time": G.time_traces_figure(table, trace),
             "characteristic": G.characteristic_figure(trace, fit.model),
             "frf": G.frequency_response_figure(sp),
             "natural-frequency": G.natural_frequency_figure(None, 3.27, (3.2, 3.3), 3.1, 2.8),
             "fatigue": fatigue_figure(cyc)}
+    from pipelines.plots.campbell import campbell_figure
+
+    dl = None
+    if "overrun" in res.recording:  # the fixture's driveline file gives the inertias
+        from pipelines.config import load_config
+
+        dl = load_config(DATA / "configs" / "overrun.toml").driveline
+    fd = A.fleet_diagram(fit, None, dl, table)
+    if not isinstance(fd, str):  # the interference diagram of the fitted model's band
+        figs["campbell"] = campbell_figure(fd.campbell, title="interference diagram")
+    return figs
 
 
 @pytest.mark.parametrize("which", ["overrun", "backlash"])
 def test_report_figures_have_no_overlapping_text_or_hidden_data(
         which: str, request: pytest.FixtureRequest) -> None:
     res = request.getfixturevalue(which)
-    for name, fig in _all_figures(res).items():
+    figs = _all_figures(res)
+    assert "campbell" in figs  # the interference diagram is checked too
+    for name, fig in figs.items():
         assert G.text_overlaps(fig) == [], name
         assert G.legend_covers_data(fig) == [], name
 
