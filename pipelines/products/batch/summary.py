@@ -221,7 +221,7 @@ CSS = ("body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;ma
        "td,th{border:1px solid #ddd;padding:3px 7px;text-align:left;vertical-align:middle;"
        "font-variant-numeric:tabular-nums}th{background:#f4f4f4}td.num{text-align:right;"
        "white-space:nowrap}td.out{background:#fdd;font-weight:bold;text-align:right;"
-       "white-space:nowrap}tr.err td{background:#fee}"
+       "white-space:nowrap}tr.err td{background:#fee}td.list{min-width:22em}"
        ".meta{color:#666;font-size:.9em}.ci{color:#666;font-size:.9em}"
        "td.spark{padding:0 4px}td.spark img{display:block}"
        ".scroll{overflow-x:auto;max-width:100%}")
@@ -293,7 +293,7 @@ def render_html(df: pd.DataFrame, *, title: str = "ptoid batch summary",
         for c in cols:
             cells.append(f"<td class={'out' if c in flagged else 'num'}>{_cell(r, c)}</td>")
         outl = ", ".join(quantity(c)[0] for c in str(r.get("outliers") or "").split(",") if c)
-        cells.append(f"<td>{html.escape(outl)}</td><td>{_fmt(r.get('error'))}</td>")
+        cells.append(f"<td class=list>{html.escape(outl)}</td><td>{_fmt(r.get('error'))}</td>")
         parts.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
     from pipelines.products.report.html import SCRIPT
 
