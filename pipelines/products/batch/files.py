@@ -14,6 +14,7 @@ import contextlib
 import hashlib
 import json
 import os
+import re
 import shutil
 import uuid
 from collections.abc import Iterator
@@ -63,14 +64,94 @@ def text_hash(obj: Any) -> str:
     return f"sha256:{hashlib.sha256(raw).hexdigest()}"
 
 
-def swap_in(staging: Path, final: Path) -> None:
-    """Move the complete folder ``staging`` to ``final``, replacing an older ``final``.
+#: the temporary names ptoid writes (:func:`pipelines.atomic.tmp_name`, the staging folders
+#: ``.NAME.<pid>-<8 hex>.tmp`` and the set-aside folders ``.NAME.old-<8 hex>.tmp``): the
+#: only names :func:`sweep` removes
+OWN_TMP = re.compile(r"^\.(?P<name>.+)\.(?:\d+-[0-9a-f]{8}|old-[0-9a-f]{8})\.tmp$")
+#: the mark of a folder a ptoid batch writes (in :data:`STATE_DIR`)
+OWNER = "owner.json"
+#: the batch's own files at the top of the folder
+TOP_FILES = ("summary.csv", "summary.parquet", "summary.html")
 
-    The older folder is first renamed aside (``.NAME.old-<id>.tmp``); a kill between the two
-    renames leaves it there, and :func:`sweep` puts it back.
+
+def is_report_folder(path: Path) -> bool:
+    """Whether ``path`` is a report folder a ptoid batch wrote (its ``manifest.json``)."""
+    doc = read_json(path / "manifest.json") if path.is_dir() else None
+    return isinstance(doc, dict) and doc.get("ptoid_batch") == 1
+
+
+def claim(out: Path) -> None:
+    """Make sure the batch may write ``out``: a new or empty folder (marked as a batch's),
+    or one a ptoid batch wrote (:data:`OWNER`, or the ``_batch`` folder of an older
+    version) whose summary files are still the ones it wrote.
+
+    Raises
+    ------
+    BatchError
+        The folder holds files a batch did not write, or a summary file was changed
+        since: nothing is deleted or overwritten, the message names them.
+    """
+    state = out / STATE_DIR
+    if not state.is_dir():
+        there = sorted(p.name for p in out.iterdir())
+        if there:
+            raise BatchError(
+                f"output folder {out} holds files a ptoid batch did not write "
+                f"({', '.join(there[:6])}{', ...' if len(there) > 6 else ''}); give a new or "
+                "empty folder (a batch never deletes or overwrites what it did not write)")
+        state.mkdir()
+    owner = read_json(state / OWNER)
+    written = owner.get("written", {}) if isinstance(owner, dict) else {}
+    changed = [n for n in TOP_FILES if (out / n).is_file() and n in written
+               and file_hash(out / n) != written[n]]
+    foreign = [n for n in TOP_FILES if (out / n).exists() and n not in written
+               and isinstance(owner, dict)]
+    if changed or foreign:
+        names = ", ".join(changed + foreign)
+        raise BatchError(f"{names} in {out} {'was' if len(changed + foreign) == 1 else 'were'} "
+                         "not written by this batch folder's runs (changed or put there since)"
+                         ": move them away or give another --out; nothing was overwritten")
+    if not isinstance(owner, dict):
+        write_json(state / OWNER, {"ptoid_batch": 1, "written": {
+            n: file_hash(out / n) for n in TOP_FILES if (out / n).is_file()}})
+
+
+def record_written(out: Path, names: list[str]) -> None:
+    """Note the content hashes of the batch's own top files just written (:func:`claim`)."""
+    state = out / STATE_DIR
+    owner = read_json(state / OWNER)
+    doc: dict[str, Any] = owner if isinstance(owner, dict) else {"ptoid_batch": 1}
+    written: dict[str, str] = dict(doc.get("written") or {})
+    written.update({n: file_hash(out / n) for n in names if (out / n).is_file()})
+    doc["written"] = written
+    write_json(state / OWNER, doc)
+
+
+def swap_in(staging: Path, final: Path) -> None:
+    """Move the complete folder ``staging`` to ``final``, replacing an older report folder.
+
+    Only a report folder the batch wrote is replaced (:func:`is_report_folder`); anything
+    else at ``final`` (a user's file or folder of that name) is an error and left as it is.
+    Files in the older folder that its manifest does not list (a user's notes) are carried
+    over into the new one. The older folder is first renamed aside
+    (``.NAME.old-<id>.tmp``); a kill between the two renames leaves it there, and
+    :func:`sweep` puts it back.
+
+    Raises
+    ------
+    BatchError
+        ``final`` exists and is not a report folder a batch wrote.
     """
     old = None
-    if final.exists():
+    if final.exists() or final.is_symlink():
+        if final.is_symlink() or not is_report_folder(final):
+            raise BatchError(f"{final} exists and is not a report folder a ptoid batch wrote: "
+                             "not replaced; move it away or give another --out")
+        doc = read_json(final / "manifest.json") or {}
+        own = set(doc.get("files", [])) | {"manifest.json"}
+        for p in list(final.iterdir()):
+            if p.name not in own and not (staging / p.name).exists():
+                os.replace(p, staging / p.name)  # a user's file: kept in the new folder
         old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}.tmp")
         os.replace(final, old)
     os.replace(staging, final)
@@ -79,13 +160,16 @@ def swap_in(staging: Path, final: Path) -> None:
 
 
 def sweep(out: Path) -> list[Path]:
-    """Remove temporary files and staging folders of killed runs under ``out`` (two levels
-    deep); an older report folder that was renamed aside but not replaced is restored."""
+    """Remove the temporary files and staging folders of killed runs (ptoid's own
+    temporary names, :data:`OWN_TMP`) from ``out`` and from its report folders; an older
+    report folder that was renamed aside but not replaced is restored. Nothing else is
+    touched: a user's ``.draft.tmp`` or ``project/.build.tmp/`` stays."""
     removed: list[Path] = []
-    dirs = [out] + [d for d in out.iterdir() if d.is_dir() and not d.name.endswith(".tmp")]
+    dirs = [out] + [d for d in out.iterdir() if d.is_dir() and not d.name.endswith(".tmp")
+                    and is_report_folder(d)]
     for d in dirs:
         for p in list(d.iterdir()):
-            if not (p.name.startswith(".") and p.name.endswith(".tmp")):
+            if not OWN_TMP.match(p.name):
                 continue
             if d == out and p.is_dir() and ".old-" in p.name:
                 final = out / p.name[1:].rsplit(".old-", 1)[0]

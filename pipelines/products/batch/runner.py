@@ -23,9 +23,12 @@ import pandas as pd
 from pipelines.products.batch.executors import open_backend
 from pipelines.products.batch.files import (
     STATE_DIR,
+    TOP_FILES,
     BatchError,
+    claim,
     file_hash,
     read_json,
+    record_written,
     run_lock,
     sweep,
     text_hash,
@@ -216,6 +219,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
     base_settings = _settings(model, driveline, sn, job)
     names = folder_names(paths)
 
+    claim(out_p)  # a folder of a user's files is refused before anything is written
     with run_lock(out_p):
         swept = sweep(out_p)
         (out_p / STATE_DIR / ERRORS_DIR).mkdir(parents=True, exist_ok=True)
@@ -340,7 +344,9 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
             # the summary of an earlier good run is kept: nothing is lost
             if not (out_p / "summary.parquet").exists():
                 write_summary(out_p, df, html_page=html)
+                record_written(out_p, list(TOP_FILES))
         else:
             write_summary(out_p, df, html_page=html)
+            record_written(out_p, list(TOP_FILES))
     result.wall_s = time.perf_counter() - t_start
     return result
