@@ -39,7 +39,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve for the Miner damage")
     p.add_argument("--job", default="auto", choices=["auto", "report", "internal"],
                    help="report (HTML, figures) or internal (result.json only, faster)")
-    p.add_argument("--force", action="store_true", help="redo unchanged recordings too")
+    p.add_argument("--force", action="store_true",
+                   help="redo unchanged recordings too; write into a folder that holds other "
+                        "files (never deleted or overwritten)")
     p.add_argument("--retry-failed", action="store_true",
                    help="redo recordings that failed before with the same file and settings")
     p.add_argument("--no-progress", action="store_true", help="no progress output")

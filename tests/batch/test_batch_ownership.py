@@ -59,6 +59,16 @@ def test_a_folder_of_user_files_is_refused_untouched(tmp_path: Path,
     assert _snapshot(out) == before
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [".draft.tmp", "hooke.blf", "linear.blf", "project", "summary.csv"])
+    # --force writes beside them, but a summary.csv that is not the batch's still refuses
+    assert main(["batch", *recs, "--out", str(out), "--force"]) == 2
+    assert "summary.csv" in capsys.readouterr().err and _snapshot(out) == before
+    (out / "summary.csv").unlink()
+    del before["summary.csv"]
+    assert main(["batch", recs[2], "--out", str(out), "--force", "--model", "linear",
+                 "--workers", "1"]) == 0
+    after = _snapshot(out)
+    assert all(after[k] == v for k, v in before.items())  # nothing foreign changed
+    assert (out / "overrun.blf" / "report.html").is_file()
 
 
 def test_a_batch_folder_keeps_what_a_user_put_in_it(tmp_path: Path,
@@ -112,3 +122,27 @@ def test_a_changed_summary_is_not_overwritten(tmp_path: Path,
     assert main(["batch", *recs, "--out", str(out), "--model", "overrun", "--workers", "1"]) == 2
     assert "summary.csv" in capsys.readouterr().err
     assert (out / "summary.csv").read_text() == "edited by hand\n"
+
+
+def test_summary_links_are_safe_for_hostile_names(tmp_path: Path) -> None:
+    """Issue 13 item 4: a recording named ``javascript:alert(1);x.blf`` (or with ``#``, ``?``)
+    gets a relative, percent-encoded link to a report that exists, never a script URL."""
+    import re
+    from urllib.parse import unquote
+
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copytree(DATA.parent / "dbc", tmp_path / "dbc")
+    names = ["javascript:alert(1);x.blf", "a#b.blf", "c?d.blf"]
+    for n in names:
+        shutil.copy(DATA / "linear.blf", src / n)
+        shutil.copy(DATA / "linear.blf.signals.toml", src / f"{n}.signals.toml")
+    out = tmp_path / "out"
+    assert main(["batch", *[str(src / n) for n in names], "--out", str(out), "--model",
+                 "linear", "--workers", "1"]) == 0
+    page = (out / "summary.html").read_text(encoding="utf-8")
+    hrefs = re.findall(r"href='([^']*)'", page)
+    assert len(hrefs) == 3 and "javascript:" not in " ".join(hrefs).lower()
+    for h in hrefs:
+        assert h.startswith("./") and h.endswith("/report.html") and "#" not in h
+        assert "?" not in h and (out / unquote(h[2:])).is_file(), h

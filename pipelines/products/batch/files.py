@@ -80,10 +80,14 @@ def is_report_folder(path: Path) -> bool:
     return isinstance(doc, dict) and doc.get("ptoid_batch") == 1
 
 
-def claim(out: Path) -> None:
+def claim(out: Path, adopt: bool = False) -> None:
     """Make sure the batch may write ``out``: a new or empty folder (marked as a batch's),
     or one a ptoid batch wrote (:data:`OWNER`, or the ``_batch`` folder of an older
     version) whose summary files are still the ones it wrote.
+
+    With ``adopt`` (``--force``) a folder holding other files is taken as well: they are
+    never deleted, moved or overwritten (the sweep and the swaps touch only the batch's own
+    names), and a summary file of the batch's name that is not its own still refuses.
 
     Raises
     ------
@@ -94,11 +98,17 @@ def claim(out: Path) -> None:
     state = out / STATE_DIR
     if not state.is_dir():
         there = sorted(p.name for p in out.iterdir())
-        if there:
+        if there and not adopt:
             raise BatchError(
                 f"output folder {out} holds files a ptoid batch did not write "
                 f"({', '.join(there[:6])}{', ...' if len(there) > 6 else ''}); give a new or "
-                "empty folder (a batch never deletes or overwrites what it did not write)")
+                "empty folder, or --force to write beside them (a batch never deletes or "
+                "overwrites what it did not write)")
+        mine = [n for n in TOP_FILES if n in there]
+        if mine:
+            raise BatchError(f"{', '.join(mine)} in {out} {'is' if len(mine) == 1 else 'are'} "
+                             "not a batch's: move them away or give another --out; nothing "
+                             "was overwritten")
         state.mkdir()
     owner = read_json(state / OWNER)
     written = owner.get("written", {}) if isinstance(owner, dict) else {}

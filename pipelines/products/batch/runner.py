@@ -219,7 +219,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
     base_settings = _settings(model, driveline, sn, job)
     names = folder_names(paths)
 
-    claim(out_p)  # a folder of a user's files is refused before anything is written
+    claim(out_p, adopt=force)  # a folder of a user's files: refused before any write
     with run_lock(out_p):
         swept = sweep(out_p)
         (out_p / STATE_DIR / ERRORS_DIR).mkdir(parents=True, exist_ok=True)

@@ -227,8 +227,23 @@ CSS = ("body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;ma
        ".scroll{overflow-x:auto;max-width:100%}")
 
 
+def report_link(out: Path | None, folder: Any) -> str | None:
+    """The ``href`` of a recording's report: ``./<percent-encoded folder>/report.html``,
+    relative, for a folder name without path parts and only when that report exists under
+    ``out`` (no ``out``: not checked). A hostile file name (``javascript:alert(1);x.blf``,
+    ``a#b``, ``a?b``) is only ever a path segment."""
+    from urllib.parse import quote
+
+    name = str(folder or "")
+    if not name or name in (".", "..") or "/" in name or "\\" in name:
+        return None
+    if out is not None and not (out / name / "report.html").is_file():
+        return None
+    return "./" + quote(name, safe="") + "/report.html"
+
+
 def render_html(df: pd.DataFrame, *, title: str = "ptoid batch summary",
-                max_plots: int = 24) -> str:
+                max_plots: int = 24, out: Path | None = None) -> str:
     """The self-contained summary page (sparklines embedded as PNG data URIs).
 
     Two tables: the quantities across recordings (one row per parameter or result: name and
@@ -286,8 +301,9 @@ def render_html(df: pd.DataFrame, *, title: str = "ptoid batch summary",
         flagged = set(str(r.get("outliers") or "").split(","))
         cls = " class='err'" if r.get("status") != "ok" else ""
         name = _fmt(r.get("name"))
-        if r.get("status") == "ok" and r.get("folder"):
-            name = f"<a href='{html.escape(str(r['folder']) + '/report.html')}'>{name}</a>"
+        href = report_link(out, r.get("folder")) if r.get("status") == "ok" else None
+        if href is not None:
+            name = f"<a href='{html.escape(href)}'>{name}</a>"
         cells = [f"<td>{name}</td>", f"<td>{_fmt(r.get('status'))}</td>",
                  f"<td>{_fmt(r.get('model'))}</td>"]
         for c in cols:
@@ -310,5 +326,5 @@ def write_summary(out: Path, df: pd.DataFrame, *, html_page: bool = True) -> dic
     files["summary.parquet"] = write_bytes(out / "summary.parquet", buf.getvalue())
     files["summary.csv"] = write_text(out / "summary.csv", df.to_csv(index=False))
     if html_page:
-        files["summary.html"] = write_text(out / "summary.html", render_html(df))
+        files["summary.html"] = write_text(out / "summary.html", render_html(df, out=out))
     return files
