@@ -282,6 +282,20 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         if checks is None:
             checks = check_times(t)
             checked.append((t, checks))
+        if checks.backward_jumps:
+            at, by = checks.first_backward_at, checks.first_backward_ns / 1e9
+            where = (f"{ch.name} ({ch.source!r}): the clock jumps back {by:.6g} s at sample "
+                     f"{at} ({checks.backward_jumps} such jump(s))")
+            if not salvage:
+                raise RecordingError(
+                    f"{p}: {where}; sorting would interleave the stretches before and after "
+                    "it, and ptoid does not guess which clock is right: cut the recording "
+                    "there, or --salvage keeps the samples before the first jump")
+            warnings.append(f"{where}: the {t.size - at} sample(s) from there on are dropped "
+                            "(--salvage)")
+            t, v = t[:at], v[:at]
+            flag = None if flag is None else np.asarray(flag)[:at]
+            checks = check_times(t)
         if checks.non_monotonic or checks.duplicates:
             warnings.append(f"{ch.name}: {checks.non_monotonic} non-monotonic step(s) and "
                             f"{checks.duplicates} duplicate timestamp(s) in {ch.source!r}; "

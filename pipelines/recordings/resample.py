@@ -31,6 +31,13 @@ class TimeCheck:
     longest_gap_ns: int
     first_ns: int
     last_ns: int
+    #: times the clock was set back: a drop of more than 20 median intervals after which the
+    #: samples overlap the earlier ones in time (sorting would interleave two stretches)
+    backward_jumps: int = 0
+    #: index of the first sample after the first backward jump (-1: none)
+    first_backward_at: int = -1
+    #: how far the clock went back there, ns
+    first_backward_ns: int = 0
 
     @property
     def rate_hz(self) -> float:
@@ -41,23 +48,39 @@ class TimeCheck:
         """JSON-ready form."""
         return {"samples": self.samples, "rate_hz": self.rate_hz,
                 "non_monotonic": self.non_monotonic, "duplicates": self.duplicates,
-                "clock_jumps": self.clock_jumps, "longest_gap_s": self.longest_gap_ns / 1e9,
+                "clock_jumps": self.clock_jumps, "backward_jumps": self.backward_jumps,
+                "longest_gap_s": self.longest_gap_ns / 1e9,
                 "first_s": self.first_ns / 1e9, "last_s": self.last_ns / 1e9}
 
 
 def check_times(t: np.ndarray) -> TimeCheck:
-    """Count non-monotonic steps, duplicates and clock jumps of sample times (ns)."""
+    """Count non-monotonic steps, duplicates, clock jumps and backward clock jumps of
+    sample times (ns).
+
+    The rate, the gaps and the forward jumps are measured on the times in order (a table
+    whose rows came shuffled has the rate of its sorted times, not of its random steps).
+    A backward jump is a drop of more than :data:`JUMP_FACTOR` median intervals in a
+    record of long ordered stretches (at most one such drop per 1 000 samples, or three):
+    the clock was set back, and the stretches after it overlap the earlier ones in time.
+    """
     t = np.asarray(t, dtype=np.int64)
     if t.size < 2:
         first = int(t[0]) if t.size else 0
         return TimeCheck(int(t.size), float("nan"), 0, 0, 0, 0, first, first)
     d = np.diff(t)
-    pos = d[d > 0]
+    back = int(np.count_nonzero(d < 0))
+    ds = d if back == 0 else np.diff(np.sort(t, kind="stable"))
+    pos = ds[ds > 0]
     med = float(np.median(pos)) if pos.size else float("nan")
-    jumps = int(np.count_nonzero(d > JUMP_FACTOR * med)) if pos.size else 0
-    return TimeCheck(int(t.size), med, int(np.count_nonzero(d < 0)),
-                     int(np.count_nonzero(d == 0)), jumps,
-                     int(pos.max()) if pos.size else 0, int(t.min()), int(t.max()))
+    jumps = int(np.count_nonzero(ds > JUMP_FACTOR * med)) if pos.size else 0
+    n_back, at, by = 0, -1, 0
+    if back and pos.size:
+        drops = np.flatnonzero(d < -JUMP_FACTOR * med)
+        if drops.size and drops.size <= max(3, t.size // 1000):
+            n_back, at, by = int(drops.size), int(drops[0]) + 1, int(-d[drops[0]])
+    return TimeCheck(int(t.size), med, back, int(np.count_nonzero(d == 0)), jumps,
+                     int(pos.max()) if pos.size else 0, int(t.min()), int(t.max()),
+                     n_back, at, by)
 
 
 def clean_order(t: np.ndarray, v: np.ndarray, checks: TimeCheck | None = None
