@@ -53,6 +53,11 @@ def trim_edges(table: pd.DataFrame) -> tuple[pd.DataFrame, int, int]:
     return out, a, len(table) - b
 
 
+#: the largest magnitude of a channel's value in SI (N·m, rad/s, rad) accepted: far beyond
+#: any driveline, and far below where the arithmetic overflows
+MAX_MAGNITUDE = 1e12
+
+
 def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",),
                           source: str = "signal table", uniform: bool = True) -> float:
     """Check a signal table and return its sample rate, Hz.
@@ -92,6 +97,13 @@ def validate_signal_table(df: pd.DataFrame, required: Sequence[str] = ("torque",
         if np.count_nonzero(np.isfinite(col.to_numpy(dtype=float))) < 2:
             raise SignalTableError(f"{source}: channel {ch!r} has fewer than two finite "
                                    "values")
+    for ch in [c for c in df.columns if c in CHANNELS]:
+        v = df[ch].to_numpy(dtype=float) if pd.api.types.is_numeric_dtype(df[ch]) else None
+        if v is not None and v.size and np.nanmax(np.abs(v), initial=0.0) > MAX_MAGNITUDE:
+            raise SignalTableError(
+                f"{source}: channel {ch!r} holds values up to {np.nanmax(np.abs(v)):.3g} "
+                f"(SI): not a measurement of a driveline (at most {MAX_MAGNITUDE:g}); check "
+                "its unit and scale")
     t = df["time"].to_numpy(dtype=float)
     if t.size < 2:
         raise SignalTableError(f"{source}: needs at least two samples, found {t.size}")

@@ -211,8 +211,14 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
         return series, rep, {}, True
     from pipelines.recordings.io.table import read_table
 
-    series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage)
+    series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage,
+                             time_unit=smap.time_unit)
     return series, rep, {}, rep.start_time_ns is not None
+
+
+#: the most samples of one ingest's grid (per channel: 8 bytes of value and 1 of flag; 24
+#: hours at 1 kHz are 86 M)
+MAX_GRID_SAMPLES = 200_000_000
 
 
 def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[str], *,
@@ -319,6 +325,11 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     t_start = min(int(x.t[0]) for x in prepared)
     t_end = max(int(x.t[-1]) for x in prepared)
     n = int(np.floor((t_end - t_start) * rate / 1e9)) + 1
+    if n > MAX_GRID_SAMPLES:
+        raise RecordingError(
+            f"{p}: the grid would hold {n:,} samples ({(t_end - t_start) / 1e9:.6g} s at "
+            f"{rate:g} Hz; at most {MAX_GRID_SAMPLES:,}): lower [resample] rate_hz, or split "
+            "the recording")
     grid = t_start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
     cols: dict[str, np.ndarray] = {"time": (grid - t_start) / 1e9}
     reports = []
@@ -445,9 +456,25 @@ def table_in_si(df: pd.DataFrame, path: Path) -> pd.DataFrame:
         m = head.match(c)
         bare, unit = (m.group(1), m.group(2).strip()) if m else (c, "")
         if bare == "time":
-            if unit and unit not in ("s", "sec", "seconds"):
-                raise ConfigError(f"column {c!r}: time must be in s (found {unit!r})",
+            units = {"": 1.0, "s": 1.0, "sec": 1.0, "seconds": 1.0, "ms": 1e-3, "us": 1e-6,
+                     "ns": 1e-9}
+            if unit not in units:
+                raise ConfigError(f"column {c!r}: expected a time in s, ms, us or ns "
+                                  f"(found {unit!r})", source=str(path))
+            col = df[c]
+            if pd.api.types.is_bool_dtype(col):
+                raise ConfigError(f"column {c!r} holds true/false values, not times",
                                   source=str(path))
+            if pd.api.types.is_timedelta64_dtype(col):
+                df = df.assign(**{c: col.dt.total_seconds()})
+            elif not unit and pd.api.types.is_numeric_dtype(col) and len(col) and \
+                    float(np.nanmax(np.abs(col.to_numpy(dtype=float)))) > 1e11:
+                raise ConfigError(
+                    f"column {c!r} holds values up to {float(col.abs().max()):.4g}: not "
+                    "seconds (over 3 000 years); integer nanoseconds? name the unit in the "
+                    "header: 'time [ns]'", source=str(path))
+            elif units[unit] != 1.0:
+                df = df.assign(**{c: col.to_numpy(dtype=float) * units[unit]})
             rename[c] = "time"
         elif bare in CHANNEL_QUANTITY:
             if not unit:

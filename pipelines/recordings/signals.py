@@ -30,6 +30,7 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import os
@@ -110,6 +111,8 @@ class SignalMap:
     source: str = "<dict>"
     #: how a channel slower than the grid is put on it: "cubic" (spline, default) | "linear"
     interpolation: str = "cubic"
+    #: the unit of a numeric time column of a table: "s" (default), "ms", "us", "ns"
+    time_unit: str | None = None
 
     @property
     def sources(self) -> list[str]:
@@ -118,9 +121,7 @@ class SignalMap:
 
     def with_dbc(self, dbc: list[str]) -> SignalMap:
         """A copy whose DBC list is replaced (``--dbc`` on the command line)."""
-        return SignalMap(self.channels, tuple(dbc), self.dbc_per_bus, self.time_source,
-                         self.time_column, self.rate_hz, self.max_gap_s, self.source,
-                         self.interpolation)
+        return dataclasses.replace(self, dbc=tuple(dbc))
 
 
 def _num(v: Any, where: str, source: str, positive: bool = False) -> float:
@@ -131,6 +132,32 @@ def _num(v: Any, where: str, source: str, positive: bool = False) -> float:
         raise ConfigError(f"expected a {'positive ' if positive else ''}finite number, "
                           f"found {v!r}", field=where, source=source)
     return x
+
+
+def _bool(v: Any, where: str, source: str) -> bool:
+    if not isinstance(v, bool):
+        raise ConfigError(f"expected true or false, found {v!r}", field=where, source=source)
+    return v
+
+
+def _source_address(v: Any, where: str, source: str) -> int | None:
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 255:
+        raise ConfigError(f"expected a J1939 source address, an integer 0-255 (e.g. 0 or "
+                          f"0x00), found {v!r}", field=where, source=source)
+    return v
+
+
+def _table(data: dict[str, Any], key: str, source: str) -> dict[str, Any]:
+    v = data.get(key, {})
+    if not isinstance(v, dict):
+        raise ConfigError(f"expected a table [{key}], found {v!r}", field=key, source=source)
+    return v
+
+
+#: the grid rates accepted, Hz
+MIN_RATE_HZ, MAX_RATE_HZ = 0.01, 200_000.0
 
 
 def _unknown(keys: set[str], known: set[str], where: str, source: str) -> None:
@@ -205,10 +232,9 @@ def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
         name=name, source=src.strip(), unit=unit,
         ratio=_num(spec.get("ratio", 1.0), where + ".ratio", source, positive=True),
         scale=_num(spec.get("scale", 1.0), where + ".scale", source),
-        source_address=(None if spec.get("source_address") is None else
-                        int(_num(spec["source_address"], where + ".source_address",
-                                 source))),
-        state=bool(spec.get("state", False)),
+        source_address=_source_address(spec.get("source_address"),
+                                       where + ".source_address", source),
+        state=_bool(spec.get("state", False), where + ".state", source),
     )
     if ch.scale == 0:
         raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
@@ -223,7 +249,7 @@ def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
 
 def _settings(data: dict[str, Any], source: str, base: Path | None
               ) -> tuple[tuple[str, ...], dict[str, tuple[str, ...]], str, str, float | None,
-                         float | None, str, str]:
+                         float | None, str, str, str | None]:
     """The map's settings beside the channels: DBC lists, MCAP, table and resampling."""
     def paths(v: Any, where: str) -> tuple[str, ...]:
         items = [v] if isinstance(v, str) else v
@@ -240,15 +266,19 @@ def _settings(data: dict[str, Any], source: str, base: Path | None
             raise ConfigError("expected a table bus = [files]", field="dbc_per_bus",
                               source=source)
         per_bus = {str(b): paths(v, f"dbc_per_bus.{b}") for b, v in data["dbc_per_bus"].items()}
-    mc = data.get("mcap", {})
+    mc = _table(data, "mcap", source)
     _unknown(set(mc), {"time_source"}, "mcap.", source)
     ts = mc.get("time_source", "log_time")
     if ts not in TIME_SOURCES:
         raise ConfigError(f"expected one of {', '.join(TIME_SOURCES)}, found {ts!r}",
                           field="mcap.time_source", source=source)
-    tb = data.get("table", {})
-    _unknown(set(tb), {"time_column"}, "table.", source)
-    rs = data.get("resample", {})
+    tb = _table(data, "table", source)
+    _unknown(set(tb), {"time_column", "time_unit"}, "table.", source)
+    tu = tb.get("time_unit")
+    if tu is not None and tu not in ("s", "ms", "us", "ns"):
+        raise ConfigError(f"expected one of s, ms, us, ns, found {tu!r}",
+                          field="table.time_unit", source=source)
+    rs = _table(data, "resample", source)
     _unknown(set(rs), {"rate_hz", "max_gap_s", "interpolation"}, "resample.", source)
     interp = rs.get("interpolation", "cubic")
     if interp not in ("cubic", "linear"):
@@ -256,10 +286,13 @@ def _settings(data: dict[str, Any], source: str, base: Path | None
                           field="resample.interpolation", source=source)
     rate = None if "rate_hz" not in rs else _num(rs["rate_hz"], "resample.rate_hz", source,
                                                   positive=True)
+    if rate is not None and not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        raise ConfigError(f"expected a grid rate from {MIN_RATE_HZ:g} Hz to {MAX_RATE_HZ:g} Hz, "
+                          f"found {rate:g}", field="resample.rate_hz", source=source)
     gap = None if "max_gap_s" not in rs else _num(rs["max_gap_s"], "resample.max_gap_s",
                                                    source, positive=True)
     return (dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap, source,
-            str(interp))
+            str(interp), tu)
 
 
 def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:
@@ -270,6 +303,10 @@ def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:
                           source=str(p))
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        bad = exc.object[exc.start:exc.start + 1]
+        raise ConfigError(f"not UTF-8 text (byte {exc.start}: {bad!r}); save the channel map "
+                          "as UTF-8", source=str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"invalid TOML: {exc}", source=str(p)) from None
     return signal_map_from_dict(data, source=str(p), base=p.parent)

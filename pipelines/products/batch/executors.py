@@ -83,15 +83,44 @@ class _WarmPlugin:
         pass
 
 
+#: the address schemes of a Dask scheduler (distributed's comms)
+SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def check_scheduler_address(address: str) -> None:
+    """A one-line error for an address that is no Dask scheduler's, and a warning for a
+    plain ``tcp://`` link to another host: distributed deserialises with pickle, so whoever
+    controls the scheduler, or can write on an unencrypted link, can run code in this
+    process (use ``tls://`` with certificates across machines, see the README)."""
+    import logging
+    from urllib.parse import urlsplit
+
+    scheme = address.split("://", 1)[0] if "://" in address else "tcp"
+    if scheme not in SCHEMES:
+        raise BatchError(f"--scheduler {address}: expected a Dask scheduler address "
+                         f"({' | '.join(s + '://host:port' for s in SCHEMES[:2])}, or "
+                         f"host:port), found the scheme {scheme!r}")
+    host = urlsplit(address if "://" in address else f"tcp://{address}").hostname or ""
+    if not host:
+        raise BatchError(f"--scheduler {address}: no host in the address; expected e.g. "
+                         "tcp://10.0.0.5:8786")
+    if scheme == "tcp" and host not in ("localhost", "127.0.0.1", "::1"):
+        logging.getLogger("ptoid.batch").warning(
+            "--scheduler %s: a plain tcp:// link to another host is unauthenticated and "
+            "unencrypted, and Dask runs what arrives on it (pickle): use tls:// on a network "
+            "you do not control", address)
+
+
 def _dask_client(scheduler: str | None, dask_local: int | None) -> tuple[Any, Any, str]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise BatchError(DASK_MISSING) from None
     if scheduler:
+        check_scheduler_address(scheduler)
         try:
             client = Client(scheduler, timeout="15s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client, None, f"Dask cluster at {scheduler}"
     n = int(dask_local or 1)

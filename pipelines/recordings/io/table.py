@@ -94,12 +94,40 @@ def _bad_cells(raw: pd.Series, parsed: pd.Series) -> pd.Series:
     return present & parsed.isna()
 
 
+#: time units of a numeric time column → seconds per unit
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+#: a numeric time column in seconds above this is not seconds (3 000 years)
+MAX_SECONDS = 1e11
+
+
 def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
-           report: ReadReport) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(time ns per row, rows kept mask, absolute)."""
+           report: ReadReport, time_unit: str | None = None
+           ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(time ns per row, rows kept mask, absolute); ``time_unit`` of a numeric column
+    (:data:`TIME_UNITS`; default seconds, and integers too large for seconds refused)."""
     raw = df[col]
     absolute = False
     ts: pd.Series
+    if pd.api.types.is_bool_dtype(raw):
+        raise RecordingError(f"{path}: time column {col!r} holds true/false values, not "
+                             "times; expected seconds or date-times")
+    if pd.api.types.is_timedelta64_dtype(raw):
+        ns = raw.to_numpy(dtype="timedelta64[ns]").astype(np.int64)
+        return ns.copy(), np.ones(ns.size, dtype=bool), False
+    if pd.api.types.is_integer_dtype(raw) and time_unit is not None:
+        if time_unit not in TIME_UNITS:
+            raise RecordingError(f"{path}: time_unit {time_unit!r}: expected one of "
+                                 f"{', '.join(TIME_UNITS)}")
+        v = raw.to_numpy(dtype=np.int64)
+        per = {"s": 10**9, "ms": 10**6, "us": 10**3, "ns": 1}[time_unit]
+        return v * per, np.ones(v.size, dtype=bool), abs(int(v.max())) * per > 10**17
+    if pd.api.types.is_numeric_dtype(raw) and time_unit is None and raw.size and \
+            float(np.nanmax(np.abs(raw.to_numpy(dtype=float)))) > MAX_SECONDS:
+        raise RecordingError(
+            f"{path}: time column {col!r} holds values up to "
+            f"{float(np.nanmax(np.abs(raw.to_numpy(dtype=float)))):.4g}: not seconds (that is "
+            "over 3 000 years); integer nanoseconds since the epoch? declare the unit: "
+            "[table] time_unit = \"ns\" (or ms, us) in the channel map")
     if pd.api.types.is_datetime64_any_dtype(raw):
         ts = pd.to_datetime(raw, utc=True)
         absolute = True
@@ -131,13 +159,14 @@ def _times(path: str, df: pd.DataFrame, col: str, row: str, salvage: bool,
         idx = pd.DatetimeIndex(ts[keep]).tz_convert("UTC").tz_localize(None)
         t = idx.as_unit("ns").asi8.copy()
     else:
-        t = np.rint(ts[keep].to_numpy(dtype=float) * 1e9).astype(np.int64)
+        scale = 1e9 * TIME_UNITS.get(time_unit or "s", 1.0)
+        t = np.rint(ts[keep].to_numpy(dtype=float) * scale).astype(np.int64)
     return t, keep, absolute
 
 
 def read_table(path: str | os.PathLike[str], columns: list[str] | None = None, *,
-               time_column: str = "time", salvage: bool = False
-               ) -> tuple[dict[str, SignalSeries], ReadReport]:
+               time_column: str = "time", salvage: bool = False,
+               time_unit: str | None = None) -> tuple[dict[str, SignalSeries], ReadReport]:
     """Read channels from a CSV (``.csv``, ``.csv.gz``; ``,`` ``;`` or tab separated) or
     Parquet table.
 
@@ -149,7 +178,10 @@ def read_table(path: str | os.PathLike[str], columns: list[str] | None = None, *
         Channels to read (headers, or bare names of ``"name [unit]"`` headers); default all
         but the time column.
     time_column : str
-        The time column: seconds (numbers) or date-times (naive = UTC).
+        The time column: seconds (numbers), date-times (naive = UTC) or durations.
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        The unit of a numeric time column (default seconds; an integer column too large
+        for seconds is refused rather than read as seconds).
     salvage : bool
         Instead of raising, drop rows without a readable time and turn non-numeric cells into
         NaN (flag 2); every such cell is listed in ``report.garbled`` as (line/row, excerpt).
@@ -180,7 +212,7 @@ def read_table(path: str | os.PathLike[str], columns: list[str] | None = None, *
     for c in wanted:
         if c not in names:
             raise _missing(p, "column", c, [str(c) for c in df.columns])
-    t, keep, absolute = _times(p, df, tcol, row, salvage, report)
+    t, keep, absolute = _times(p, df, tcol, row, salvage, report, time_unit)
     out: dict[str, SignalSeries] = {}
     for c in wanted:
         header, unit = names[c]
