@@ -64,7 +64,25 @@ class Backend:
     warm: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _warm_init(args: tuple[Any, ...]) -> None:
+def _watch_parent(parent: int, every_s: float = 0.5) -> None:
+    """End this worker process when the batch that started it is gone (``kill -9`` of the
+    main process leaves its pool's workers running otherwise): a daemon thread that polls
+    the parent's pid."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(every_s)
+            if os.getppid() != parent:
+                os._exit(3)
+
+    threading.Thread(target=watch, name="ptoid-parent-watch", daemon=True).start()
+
+
+def _warm_init(args: tuple[Any, ...], parent: int | None = None) -> None:
+    if parent is not None:
+        _watch_parent(parent)
     warm_worker(*args)
 
 
@@ -167,7 +185,7 @@ def open_backend(*, workers: int | None = None, scheduler: str | None = None,
     for k in THREAD_VARS:
         os.environ.setdefault(k, "1")
     ex = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm_init,
-                             initargs=(warm_args,))
+                             initargs=(warm_args, os.getpid()))
     try:
         yield Backend(ex, "local", n, f"local process pool, {n} worker(s)")
     finally:

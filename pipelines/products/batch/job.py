@@ -246,6 +246,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     kernels this job had to load: 0 on a warm worker) and ``worker`` (pid, host, warm-up).
     """
     t0 = time.perf_counter()
+    if os.environ.get("PTOID_FAULT_KILL_WORKER") == spec.name:  # fault injection (tests)
+        os._exit(137)
     k0 = kernel_count()
     out = Path(spec.out)
     final = out / spec.name

@@ -14,6 +14,7 @@ import sys
 import time
 from concurrent.futures import Future, as_completed
 from concurrent.futures import ThreadPoolExecutor as _Threads
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -66,6 +67,24 @@ class BatchResult:
     def ok(self) -> bool:
         """Every recording succeeded."""
         return not self.failed
+
+
+def _lost(s: JobSpec, error: str) -> dict[str, Any]:
+    return {"name": s.name, "file": s.recording, "status": "error", "error": error,
+            "row": {}, "timing": {}}
+
+
+def _alone(s: JobSpec, warm_args: tuple[Any, ...]) -> dict[str, Any]:
+    """Run one job in a fresh one-worker process pool (after a worker died)."""
+    with open_backend(workers=1, warm_args=warm_args, max_workers_needed=1) as be:
+        try:
+            return dict(be.executor.submit(run_job, s).result())
+        except BrokenProcessPool:
+            return _lost(s, "the worker process died while analysing this recording (killed "
+                            "by the system, e.g. out of memory, or crashed); the other "
+                            "recordings went on")
+        except Exception as exc:  # noqa: BLE001 - reported as this recording's error
+            return _lost(s, f"worker failed: {type(exc).__name__}: {exc}")
 
 
 def _prepare_out(out: Path) -> Path:
@@ -291,15 +310,27 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
                 prog.start()
                 futs: dict[Future[Any], JobSpec] = {be.executor.submit(run_job, s): s
                                                     for s in specs}
+                broken: list[JobSpec] = []  # in the pool when a worker process died
                 try:
                     for f in as_completed(futs):
                         s = futs[f]
                         try:
                             o = f.result()
+                        except BrokenProcessPool:
+                            broken.append(s)
+                            continue
                         except Exception as exc:  # worker lost: not persisted, retried later
-                            o = {"name": s.name, "file": s.recording, "status": "error",
-                                 "error": f"worker failed: {type(exc).__name__}: {exc}",
-                                 "row": {}, "timing": {}}
+                            o = _lost(s, f"worker failed: {type(exc).__name__}: {exc}")
+                            live[s.name] = {**o, "content_hash": s.content_hash}
+                        result.outcomes.append(o)
+                        result.processed.append(s.name)
+                        prog.update(o["status"] == "ok", s.name, o.get("error"))
+                    # a dead worker (the OOM killer, a crash) breaks the whole pool: every
+                    # recording it held is run again alone, in a fresh one-worker pool, so
+                    # that only the one that kills its worker fails, and is named
+                    for s in broken:
+                        o = _alone(s, warm_args)
+                        if o["status"] != "ok":
                             live[s.name] = {**o, "content_hash": s.content_hash}
                         result.outcomes.append(o)
                         result.processed.append(s.name)
