@@ -22,6 +22,8 @@ from . import _layout
 
 #: Bytes of text handed to a scanner at once (whole lines).
 TEXT_BLOCK = 8 << 20
+#: the longest line a text log may have, bytes (a CAN FD line is under 400)
+MAX_LINE = 1 << 20
 #: Characters of a garbled line kept in the report.
 EXCERPT = 80
 
@@ -243,6 +245,24 @@ class TextLogReader(CanLogReader):
                 buf = rest + chunk if rest else chunk
                 cut = buf.rfind(b"\n")
                 if cut < 0:
+                    if len(buf) > MAX_LINE:
+                        # no line of a CAN log is this long: a binary or damaged file (the
+                        # text readers would otherwise copy it over and over)
+                        self._garbled(line0, buf[:80], f"line is longer than {MAX_LINE:,} "
+                                      "bytes without a line end (not a text log line)")
+                        if self.salvage:  # skip to the next line end
+                            nl = -1
+                            while nl < 0:
+                                more = f.read(TEXT_BLOCK)
+                                if not more:
+                                    return
+                                offset += len(buf)
+                                buf = more
+                                nl = buf.find(b"\n")
+                            line0 += 1
+                            offset += nl + 1
+                            rest = buf[nl + 1:]
+                            continue
                     rest = buf
                     continue
                 block = np.frombuffer(buf, np.uint8, count=cut + 1)
@@ -255,9 +275,8 @@ class TextLogReader(CanLogReader):
                         g_line: np.ndarray, g_off: np.ndarray, ng: int) -> None:
         for j in range(ng):
             s = int(g_off[j])
-            e = s
-            while e < block.size and block[e] != 10:
-                e += 1
+            nl = np.flatnonzero(block[s:s + MAX_LINE + 1] == 10)
+            e = s + int(nl[0]) if nl.size else min(block.size, s + MAX_LINE + 1)
             if last and e == block.size and j == ng - 1:
                 self.report.truncated_at = offset + s
                 what = "the file ends inside this line (cut short?)"

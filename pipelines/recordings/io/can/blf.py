@@ -80,21 +80,54 @@ except ImportError:  # pragma: no cover - depends on the environment
     _isal = None
 
 
-def inflate(payload: bytes, usize: int) -> bytes:
-    """``zlib.decompress(payload)``, with ISA-L when it is installed.
+#: the most bytes one log container may inflate to (vendor loggers write 128 KiB); more is
+#: a damaged header or a decompression bomb, and is never allocated
+MAX_INFLATED = 1 << 26
 
-    zlib stays the reference: ISA-L's output is used only when it is as long as the
-    container says (``usize``); otherwise, and when ISA-L fails, zlib decompresses (and
-    raises its own ``zlib.error``, with its message).
+
+def inflate(payload: bytes, usize: int) -> bytes:
+    """``zlib.decompress(payload)`` of a log container that declares ``usize`` uncompressed
+    bytes, never producing more than that (a container that would is refused: a
+    decompression bomb cannot fill memory), with ISA-L when it is installed.
+
+    zlib stays the reference: ISA-L's output is used only when it is exactly as long as
+    the container says; otherwise, and when ISA-L fails, zlib decompresses (and raises
+    its own ``zlib.error``, with its message).
+
+    Raises
+    ------
+    zlib.error
+        The data do not decompress, or declare or hold more than :data:`MAX_INFLATED`
+        or ``usize`` bytes.
     """
+    if not 0 <= usize <= MAX_INFLATED:
+        raise zlib.error(f"declares {usize} uncompressed bytes, more than the {MAX_INFLATED} a "
+                         "log container may hold")
     if _isal is not None:
         try:
-            got = _isal.decompress(payload)
+            d = _isal.decompressobj()
+            got = d.decompress(payload, usize + 1)
         except Exception:  # noqa: BLE001 - zlib gives the error of record below
             got = None
         if got is not None and len(got) == usize:
             return bytes(got)
-    return zlib.decompress(payload)
+    dz = zlib.decompressobj()
+    out = dz.decompress(payload, usize + 1)
+    if len(out) > usize or dz.unconsumed_tail:
+        # more than declared: inflate on without keeping it (bounded), so that a damaged
+        # stream still gets zlib's own error; a stream that really holds more is refused
+        total = len(out)
+        tail = dz.unconsumed_tail
+        while tail and total <= 8 * MAX_INFLATED:
+            total += len(dz.decompress(tail, 1 << 20))
+            tail = dz.unconsumed_tail
+        if not tail:
+            dz.flush()
+        raise zlib.error(f"inflates to more than the {usize} bytes it declares (a "
+                         "decompression bomb?)")
+    if not dz.eof:  # as zlib.decompress says it
+        raise zlib.error("Error -5 while decompressing data: incomplete or truncated stream")
+    return out
 
 
 def _compiled() -> ModuleType:
@@ -330,7 +363,8 @@ class BLFReader(CanLogReader):
                     method, usize = CONTAINER.unpack_from(body)
                     part = body[CONTAINER.size:]
                     try:
-                        got = zlib.decompressobj().decompress(part) if method == 2 else part
+                        got = (zlib.decompressobj().decompress(part, min(usize, MAX_INFLATED))
+                               if method == 2 else part)
                     except zlib.error:
                         got = b""
                     self._append(got, off)
