@@ -301,6 +301,10 @@ class Scanner:
         if len(data) != rlen:
             raise ScanDamage(off, f"chunk at byte {off}: records overrun the chunk")
         what = f"chunk at byte {off} (log time {start}..{end} ns)"
+        if usize > MAX_CHUNK:
+            raise ScanDamage(off, f"{what}: declares {usize} uncompressed bytes, more than the "
+                                  f"{MAX_CHUNK} a chunk may hold here (a damaged header or a "
+                                  "decompression bomb)")
         try:
             buf = _decompress(compression, bytes(data), usize)
         except Exception as exc:  # noqa: BLE001 - ZstdError, lz4 RuntimeError, ...
@@ -361,7 +365,8 @@ class Scanner:
             if compression == "zstd":
                 import zstandard
 
-                buf = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+                with zstandard.ZstdDecompressor().stream_reader(bytes(data)) as r:
+                    buf = r.read(MAX_CHUNK)  # a broken tail: at most one chunk's worth
             elif compression == "":
                 buf = bytes(data)
             else:
@@ -379,6 +384,11 @@ class Scanner:
         self.log.damage.append(dmg)
 
 
+#: the most bytes one chunk may decompress to (writers use 1-64 MiB): more is a damaged
+#: header or a decompression bomb, and is never allocated
+MAX_CHUNK = 1 << 28
+
+
 def _decompress(compression: str, data: bytes, usize: int) -> bytes:
     if compression == "":
         return data
@@ -389,5 +399,9 @@ def _decompress(compression: str, data: bytes, usize: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return bytes(lz4.frame.decompress(data))
+        d = lz4.frame.LZ4FrameDecompressor()
+        out = d.decompress(data, max_length=usize + 1)
+        if len(out) > usize:
+            raise ValueError(f"inflates to more than the {usize} bytes it declares")
+        return bytes(out)
     raise ValueError(f"unknown compression {compression!r}")
