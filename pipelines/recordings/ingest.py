@@ -417,7 +417,13 @@ def read_signal_table(path: str | os.PathLike[str],
                           "it (see `ptoid init-signals`)", field="--signals")
     name = p.name.lower()
     try:
+        if not name.endswith((".parquet", ".pq")):
+            from pipelines.recordings.io.table import check_text_table
+
+            check_text_table(str(p))
         df = pd.read_parquet(p) if name.endswith((".parquet", ".pq")) else pd.read_csv(p)
+    except RecordingError:
+        raise
     except Exception as exc:  # pandas/pyarrow raise many types for a bad file
         raise RecordingError(f"{p}: cannot read the table ({type(exc).__name__}: {exc})"
                              ) from None

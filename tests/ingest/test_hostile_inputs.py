@@ -117,3 +117,32 @@ def test_a_scheduler_that_is_no_scheduler(rec: Path, tmp_path: Path,
                  "--scheduler", "http://x"]) == 2
     assert "--scheduler http://x: expected a Dask scheduler address" in \
         capsys.readouterr().err
+
+
+def test_a_gzip_table_of_zeros_is_refused_within_the_budget(tmp_path: Path) -> None:
+    """A .csv.gz of 200 MB of zeros without a line end was read whole (MemoryError on a
+    bigger one): refused at the first megabyte, in bounded memory."""
+    import gzip
+    import json
+    import os
+    import subprocess
+    import sys
+
+    p = tmp_path / "zeros.csv.gz"
+    with gzip.open(p, "wb", compresslevel=1) as fh:
+        fh.write(b"time,torque [N\xc2\xb7m]\n0,")
+        for _ in range(200):
+            fh.write(b"0" * (1 << 20))
+    probe = (
+        "import json, resource, sys\n"
+        "from pipelines.cli.main import main\n"
+        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "rc = main(['fatigue', sys.argv[1]])\n"
+        "print(json.dumps({'rc': rc, 'peak_mb': (resource.getrusage("
+        "resource.RUSAGE_SELF).ru_maxrss - base) / 1024}))\n")
+    r = subprocess.run([sys.executable, "-c", probe, str(p)], capture_output=True, text=True,
+                       cwd=REPO, env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"),
+                       timeout=120)
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["rc"] == 2 and got["peak_mb"] < 300, got
+    assert "zeros.csv.gz: line 2 is longer than 1,048,576 bytes without a line end" in r.stderr

@@ -30,10 +30,57 @@ def _is_parquet(path: str) -> bool:
     return path.lower().endswith((".parquet", ".pq"))
 
 
+#: the largest CSV text read (after decompression; a larger table belongs in Parquet)
+MAX_TEXT_BYTES = 1 << 30
+#: the longest line of a CSV table, bytes
+MAX_LINE = 1 << 20
+
+
+def check_text_table(path: str) -> None:
+    """Refuse a CSV (or ``.csv.gz``) that no driveline table is: more than
+    :data:`MAX_TEXT_BYTES` of text, or a line longer than :data:`MAX_LINE` (a ``.gz`` of
+    zeros, a binary file). One streaming pass in 8 MiB blocks, memory bounded.
+
+    Raises
+    ------
+    RecordingError
+        Naming the file and the line, or the size reached.
+    """
+    opener = gzip.open if path.lower().endswith(".gz") else open
+    total = line = longest_open = 0
+    try:
+        with opener(path, "rb") as f:
+            while True:
+                block = f.read(8 << 20)
+                if not block:
+                    return
+                total += len(block)
+                if total > MAX_TEXT_BYTES:
+                    raise RecordingError(
+                        f"{path}: more than {MAX_TEXT_BYTES >> 20} MiB of text (decompressed): "
+                        "too large a CSV to read whole; export the table as Parquet")
+                start = 0
+                while True:
+                    nl = block.find(b"\n", start)
+                    seg = (nl if nl >= 0 else len(block)) - start
+                    if longest_open + seg > MAX_LINE:
+                        raise RecordingError(
+                            f"{path}: line {line + 1} is longer than {MAX_LINE:,} bytes "
+                            "without a line end: not a CSV table (damaged, or binary?)")
+                    if nl < 0:
+                        longest_open += seg
+                        break
+                    longest_open = 0
+                    line += 1
+                    start = nl + 1
+    except (OSError, EOFError, gzip.BadGzipFile) as exc:
+        raise RecordingError(f"{path}: cannot read the table ({exc})") from exc
+
+
 def _sep(path: str) -> str:
     opener = gzip.open if path.lower().endswith(".gz") else open
     with opener(path, "rt", encoding="utf-8", errors="replace") as f:
-        first = f.readline()
+        first = f.readline(MAX_LINE + 1)
     counts = {s: first.count(s) for s in (",", ";", "\t")}
     return max(counts, key=lambda s: counts[s]) if any(counts.values()) else ","
 
@@ -41,6 +88,8 @@ def _sep(path: str) -> str:
 def _load(path: str) -> tuple[pd.DataFrame, str, int]:
     """(frame, what a row is called, blank lines dropped); CSV rows keep their line number
     (header = line 1) as index."""
+    if not _is_parquet(path) and os.path.exists(path):
+        check_text_table(path)
     try:
         if _is_parquet(path):
             df = pd.read_parquet(path)
