@@ -34,6 +34,11 @@ def register(subparsers: Any) -> None:
                    help="run on a Dask cluster, e.g. tcp://host:8786 (needs ptoid[dask])")
     g.add_argument("--dask-local", type=int, metavar="N",
                    help="start a Dask LocalCluster with N workers (needs ptoid[dask])")
+    p.add_argument("--tls-ca", metavar="CA.pem",
+                   help="with --scheduler tls://...: the CA that signed the cluster's "
+                        "certificates")
+    p.add_argument("--tls-cert", metavar="CERT.pem", help="this client's TLS certificate")
+    p.add_argument("--tls-key", metavar="KEY.pem", help="this client's TLS private key")
     p.add_argument("--driveline", metavar="CONFIG", help="TOML or preset with known inertias")
     p.add_argument("--model", default="auto", choices=["auto", *MODELS])
     p.add_argument("--sn", metavar="CURVE.toml", help="S-N curve for the Miner damage")
@@ -56,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
                     scheduler=args.scheduler, dask_local=args.dask_local,
                     driveline=args.driveline, model=args.model, sn=args.sn, job=args.job,
                     force=args.force, retry_failed=args.retry_failed,
-                    progress=not args.no_progress)
+                    progress=not args.no_progress,
+                    tls=(args.tls_ca, args.tls_cert, args.tls_key))
     n = len(res.summary)
     print(f"{n} recording(s): {n - len(res.failed)} ok, {len(res.failed)} failed, "
           f"{len(res.skipped)} unchanged (skipped); {res.wall_s:.1f} s"

@@ -146,3 +146,24 @@ def test_a_gzip_table_of_zeros_is_refused_within_the_budget(tmp_path: Path) -> N
     got = json.loads(r.stdout.strip().splitlines()[-1])
     assert got["rc"] == 2 and got["peak_mb"] < 300, got
     assert "zeros.csv.gz: line 2 is longer than 1,048,576 bytes without a line end" in r.stderr
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--scheduler", "tcp://10.0.0.5:8786", "--tls-ca", "ca.pem"],
+     "go with --scheduler tls://host:port"),
+    (["--tls-ca", "ca.pem"], "go with --scheduler tls://host:port"),
+    (["--scheduler", "tls://10.0.0.5:8786", "--tls-ca", "nowhere.pem", "--tls-cert", "c",
+      "--tls-key", "k"], "--tls-ca nowhere.pem: no such file"),
+    (["--scheduler", "tls://10.0.0.5:8786", "--tls-ca", "nowhere.pem"],
+     "--tls-cert is missing"),
+    (["--scheduler", "tcp://"], "no host in the address"),
+])
+def test_scheduler_and_tls_options(rec: Path, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str], args: list[str],
+                                   message: str) -> None:
+    m = rec.with_name("m.toml")
+    m.write_text(MAP, encoding="utf-8")
+    assert main(["batch", str(rec), "--signals", str(m), "--out", str(tmp_path / "b"),
+                 *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

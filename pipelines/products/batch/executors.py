@@ -129,15 +129,45 @@ def check_scheduler_address(address: str) -> None:
             "you do not control", address)
 
 
-def _dask_client(scheduler: str | None, dask_local: int | None) -> tuple[Any, Any, str]:
+def tls_security(scheduler: str | None, tls: tuple[str | None, str | None, str | None]
+                 ) -> Any:
+    """distributed's ``Security`` for ``--tls-ca/--tls-cert/--tls-key`` (None without them);
+    encryption required. One-line errors for a missing file or a scheduler that is not
+    ``tls://``."""
+    ca, cert, key = tls
+    if not any(tls):
+        return None
+    if not scheduler or not scheduler.startswith("tls://"):
+        raise BatchError("--tls-ca/--tls-cert/--tls-key go with --scheduler tls://host:port")
+    opts = (("--tls-ca", ca), ("--tls-cert", cert), ("--tls-key", key))
+    for opt, f in opts:
+        if f is None:
+            raise BatchError(f"{opt} is missing: a TLS client needs --tls-ca, --tls-cert and "
+                             "--tls-key")
+    for opt, f in opts:
+        if not os.path.isfile(str(f)):
+            raise BatchError(f"{opt} {f}: no such file")
+    try:
+        from distributed.security import Security
+    except ImportError:
+        raise BatchError(DASK_MISSING) from None
+    return Security(tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key,
+                    require_encryption=True)
+
+
+def _dask_client(scheduler: str | None, dask_local: int | None,
+                 tls: tuple[str | None, str | None, str | None] = (None, None, None)
+                 ) -> tuple[Any, Any, str]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise BatchError(DASK_MISSING) from None
     if scheduler:
         check_scheduler_address(scheduler)
+        security = tls_security(scheduler, tls)
         try:
-            client = Client(scheduler, timeout="15s")
+            client = (Client(scheduler, timeout="15s") if security is None else
+                      Client(scheduler, timeout="15s", security=security))
         except (OSError, TimeoutError, ValueError) as exc:
             raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         return client, None, f"Dask cluster at {scheduler}"
@@ -150,12 +180,16 @@ def _dask_client(scheduler: str | None, dask_local: int | None) -> tuple[Any, An
 @contextlib.contextmanager
 def open_backend(*, workers: int | None = None, scheduler: str | None = None,
                  dask_local: int | None = None, warm_args: tuple[Any, ...] = (),
-                 max_workers_needed: int | None = None) -> Iterator[Backend]:
+                 max_workers_needed: int | None = None,
+                 tls: tuple[str | None, str | None, str | None] = (None, None, None)
+                 ) -> Iterator[Backend]:
     """Open the executor of a batch and close it on exit (workers are not left behind)."""
     if scheduler and dask_local:
         raise BatchError("give either --scheduler ADDRESS or --dask-local N, not both")
+    if any(tls) and not scheduler:
+        raise BatchError("--tls-ca/--tls-cert/--tls-key go with --scheduler tls://host:port")
     if scheduler or dask_local:
-        client, cluster, desc = _dask_client(scheduler, dask_local)
+        client, cluster, desc = _dask_client(scheduler, dask_local, tls)
         try:
             try:
                 client.register_plugin(_WarmPlugin(warm_args), name=_WarmPlugin.name)

@@ -170,7 +170,9 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
               driveline: str | None = None, model: str = "auto", sn: str | None = None,
               job: str = "auto", force: bool = False, retry_failed: bool = False,
               progress: bool = True, stream: TextIO | None = None,
-              html: bool = True) -> BatchResult:
+              html: bool = True,
+              tls: tuple[str | None, str | None, str | None] = (None, None, None)
+              ) -> BatchResult:
     """Process recordings into ``out``: one report folder each plus the summary.
 
     Parameters
@@ -189,6 +191,9 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
         recordings must be on storage every worker sees, under the same paths).
     dask_local : int, optional
         Start a Dask ``LocalCluster`` with this many worker processes.
+    tls : (str, str, str)
+        ``--tls-ca``, ``--tls-cert``, ``--tls-key`` for a ``tls://`` scheduler (PEM files;
+        encryption then required).
     driveline, model, sn :
         As ``ptoid report`` (``--driveline``, ``--model``, ``--sn``).
     job : {"auto", "report", "internal"}
@@ -227,6 +232,15 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
         from pipelines.config import load_config
 
         load_config(driveline)  # a bad driveline file is a usage error, before any work
+    if scheduler or any(tls):  # usage errors before any recording is touched
+        from pipelines.products.batch.executors import check_scheduler_address, tls_security
+
+        if any(tls) and not scheduler:
+            raise BatchError("--tls-ca/--tls-cert/--tls-key go with --scheduler "
+                             "tls://host:port")
+        assert scheduler is not None
+        check_scheduler_address(scheduler)
+        tls_security(scheduler, tls)
     paths = discover(list(inputs), exclude=out_p)
     sig_fp: dict[str, dict[str, Any]] = {}
     fixed_map = None
@@ -304,6 +318,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
         if specs:
             warm_args = (model, _samples(specs), driveline, job)
             with open_backend(workers=workers, scheduler=scheduler, dask_local=dask_local,
+                              tls=tls,
                               warm_args=warm_args, max_workers_needed=len(specs)) as be:
                 result.backend = be.description
                 result.warm = list(be.warm)
