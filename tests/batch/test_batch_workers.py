@@ -105,3 +105,23 @@ def test_kill_9_of_the_main_process_leaves_no_worker(tmp_path: Path) -> None:
     # the rerun takes the lock the kernel released, sweeps the staging folders, completes
     assert main(["batch", *inputs, "--out", str(out), "--model", "linear", "--workers", "1",
                  "--job", "internal"]) == 0
+
+
+def test_a_full_disk_is_retried_by_the_next_run(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 13 item 5: a failure of the system (a full disk at the final rename) is not
+    cached as the recording's: the next run retries it without --retry-failed."""
+    inputs = _inputs(tmp_path)[:2]
+    out = tmp_path / "out"
+    monkeypatch.setenv("PTOID_FAULT_DISK_FULL", "linear.blf")
+    assert main(["batch", *inputs, "--out", str(out), "--model", "linear", "--workers", "0",
+                 "--job", "internal"]) == 1
+    df = pd.read_csv(out / "summary.csv").set_index("name")
+    assert "No space left on device" in df.loc["linear.blf", "error"]
+    monkeypatch.delenv("PTOID_FAULT_DISK_FULL")
+    assert main(["batch", *inputs, "--out", str(out), "--model", "linear", "--workers", "0",
+                 "--job", "internal"]) == 0
+    capsys.readouterr()
+    df = pd.read_csv(out / "summary.csv").set_index("name")
+    assert (df["status"] == "ok").all()

@@ -18,6 +18,7 @@ kernel is loaded from the on-disk cache (or compiled) before the first recording
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import json
 import os
 import shutil
@@ -215,6 +216,26 @@ def _relocate(folder: Path, final: Path) -> None:
             write_bytes(p, text.replace(str(folder), str(final)).encode("utf-8"), fsync=False)
 
 
+#: errno values of the system, not of the recording: a full disk, a quota, a read-only or
+#: unwritable folder, an I/O error; such a failure is retried by the next run by itself
+TRANSIENT_ERRNO = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                   errno.EIO, errno.EAGAIN, errno.ENOMEM}
+
+
+def is_transient(exc: BaseException) -> bool:
+    """Whether a job's failure is the system's (retried by the next run) rather than the
+    recording's (cached until the file or the settings change, or ``--retry-failed``)."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, MemoryError) or (isinstance(e, OSError)
+                                          and e.errno in TRANSIENT_ERRNO):
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def error_message(exc: BaseException) -> str:
     """One line: the message of our own errors, type and message of anything else."""
     from sim.errors import PtoidError
@@ -272,6 +293,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         write_bytes(staging / "manifest.json",
                     json.dumps(doc, indent=1, allow_nan=False).encode(), fsync=False)
         _fsync_tree(staging)
+        if os.environ.get("PTOID_FAULT_DISK_FULL") == spec.name:  # fault injection (tests)
+            raise OSError(errno.ENOSPC, "No space left on device", str(final))
         swap_in(staging, final)
         err_file.unlink(missing_ok=True)
         timing["commit_s"] = time.perf_counter() - tc
@@ -282,7 +305,8 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         row = {"file": spec.recording}
         doc = {**base, "status": "error", "error": error, "error_type": type(exc).__name__,
                "traceback": traceback.format_exc(limit=8), "row": row,
-               "created_utc": dt.datetime.now(dt.UTC).isoformat()}
+               "created_utc": dt.datetime.now(dt.UTC).isoformat(),
+               "transient": is_transient(exc)}
         try:
             err_file.parent.mkdir(parents=True, exist_ok=True)
             write_json(err_file, clean(doc))

@@ -301,8 +301,8 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
                                               m.get("created_utc", "")):
                     skipped.append(name)
                     continue
-                if _matches(e, spec) and not retry_failed:
-                    skipped.append(name)
+                if _matches(e, spec) and not retry_failed and not (e or {}).get("transient"):
+                    skipped.append(name)  # a disk that was full is no reason to skip
                     continue
             specs.append(spec)
 
