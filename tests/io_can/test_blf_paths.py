@@ -305,8 +305,8 @@ def test_same_frames_without_isal(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 
 def test_classic_frames_with_a_dlc_above_8(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
                                            ) -> None:
-    """A classic frame whose DLC byte says 12 widens the table to 64 payload columns, as the
-    compiled scanner's output does, though the vectorised path keeps 8 while scanning."""
+    """A classic frame whose DLC byte says 12 (vendor tools write codes 9-15) carries 8 data
+    bytes (ISO 11898-1): every path gives dlc 8, its 8 bytes, and an 8-column table."""
     objs = []
     for i in range(600):
         body = bytearray(_can(0x100 + i % 7, bytes([i % 256] * 8)))
@@ -316,4 +316,31 @@ def test_classic_frames_with_a_dlc_above_8(tmp_path: Path, monkeypatch: pytest.M
     path = _blf_with_objects(tmp_path, b"".join(objs), "dlc12.blf", compress=True)
     assert assert_same_three_ways(path, monkeypatch) == 600
     table, _ = read_frames(path)
-    assert table.data.shape == (600, 64) and int(table.dlc.max()) == 12
+    assert table.data.shape == (600, 8) and int(table.dlc.max()) == 8
+    assert int(table.dlc[300]) == 8 and table.data[300].tolist() == [300 % 256] * 8
+
+
+def test_asc_classic_lines_with_a_dlc_above_8_agree_with_python_can(tmp_path: Path) -> None:
+    """Issue 12: ``d C`` and a vendor's ``d 40`` with 64 bytes on a classic line, and ids
+    with a trailing x, read as python-can reads them (ids, flags, payload bytes), with the
+    classic DLC rule: 8 data bytes."""
+    import can
+
+    row = " ".join(f"{i:02X}" for i in range(64))
+    lines = ["date Mon Jun 1 08:00:00.000 am 2026", "base hex  timestamps absolute",
+             "internal events logged", "Begin Triggerblock Mon Jun 1 08:00:00.000 am 2026",
+             "   0.000000 1  123x            Rx   d 8 00 01 02 03 04 05 06 07",
+             "   0.001000 1  18FEF100x       Rx   d 8 10 11 12 13 14 15 16 17",
+             "   0.002000 1  101             Rx   d C 30 31 32 33 34 35 36 37",
+             f"   0.003000 1  123x  Rx   d 40 {row}", "End TriggerBlock"]
+    p = tmp_path / "vendor.asc"
+    p.write_text("\n".join(lines) + "\n")
+    table, _ = read_frames(p)
+    ref = list(can.ASCReader(str(p)))
+    assert len(table) == len(ref) == 4
+    for i, m in enumerate(ref):
+        assert int(table.arbitration_id[i]) == m.arbitration_id
+        assert bool(table.is_extended[i]) == m.is_extended_id and not table.is_fd[i]
+        n = int(table.dlc[i])
+        assert n == len(m.data) == 8
+        assert bytes(table.data[i][:n]) == bytes(m.data)

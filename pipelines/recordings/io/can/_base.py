@@ -142,15 +142,21 @@ class CanLogReader:
         """A block from scanner outputs (first ``n`` rows), copied to compact arrays."""
         fl = flags[:n]
         d = data[:n]
-        width = 64 if n and (np.any(fl & _layout.F_FD) or int(dlc[:n].max()) > 8) else 8
-        if d.shape[1] < width:  # a scanner that kept 8 columns (classic frames with dlc > 8)
+        # the classic DLC rule (ISO 11898-1): a classic frame's DLC code 9-15 (vendor tools
+        # write them, some with flag bits above) means 8 data bytes; FrameTable.dlc is the
+        # true payload length (FD codes are mapped to lengths by the scanners)
+        ln = dlc[:n].copy()
+        classic = (fl & _layout.F_FD) == 0
+        np.minimum(ln, 8, out=ln, where=classic)
+        width = 64 if n and (np.any(~classic) or int(ln.max()) > 8) else 8
+        if d.shape[1] < width:  # a scanner that kept 8 columns
             d = np.concatenate([d, np.zeros((n, width - d.shape[1]), np.uint8)], axis=1)
         table = FrameTable(
             timestamp=ts[:n].copy(), channel=chan_idx[:n].astype(np.int16),
             arbitration_id=ident[:n].astype(np.uint32),
             is_extended=(fl & _layout.F_EXT) != 0, is_fd=(fl & _layout.F_FD) != 0,
             is_remote=(fl & _layout.F_REMOTE) != 0, is_error=(fl & _layout.F_ERROR) != 0,
-            dlc=dlc[:n].copy(), data=np.ascontiguousarray(d[:, :width]),
+            dlc=ln, data=np.ascontiguousarray(d[:, :width]),
             channels=tuple(self._names), absolute=self.absolute, source=self.path)
         self.report.frames += n
         return table

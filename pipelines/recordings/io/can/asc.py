@@ -131,9 +131,11 @@ def _classic(b: np.ndarray, s: int, e: int, base: int, row: int, ident: np.ndarr
     if kind != 100:  # d
         return -1
     code, ok = _num(b, l0, l1, base)
-    if not ok or code > 15:
+    if not ok:
         return -1
-    n = _scan.DLC2LEN[code]
+    # a classic frame carries at most 8 bytes whatever its DLC field says (codes 9-15 and
+    # vendor values such as 0x40, python-can reads them so): its first 8 bytes are read
+    n = _scan.DLC2LEN[min(code, 15)]
     if not _data(b, l1, e, min(8, n), base, data, row):
         return -1
     flags[row] = fl
