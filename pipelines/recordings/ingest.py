@@ -182,8 +182,42 @@ class IngestResult:
         return self._table
 
 
+def _pgn_hints(dec: Any, names: list[str], series: dict[str, SignalSeries],
+               unk: Any) -> dict[str, str]:
+    """For a source of a 29-bit DBC message that matched fewer than two frames: the frames
+    on the bus that carry its J1939 PGN from other source addresses (a DBC written for the
+    generic SA 0xFE, without the J1939 attributes, matches no real sender's id)."""
+    from pipelines.recordings.io.can import j1939
+
+    hints: dict[str, str] = {}
+    ids = np.asarray(unk["arbitration_id"], dtype=np.int64) if len(unk) else np.zeros(0, int)
+    counts = np.asarray(unk["count"], dtype=np.int64) if len(unk) else np.zeros(0, int)
+    for name in names:
+        s = series.get(name)
+        hit = getattr(dec, "_index", {}).get(name)
+        if hit is None or (s is not None and len(s) >= 2):
+            continue
+        plan = hit[0]
+        if not getattr(plan, "is_extended", False) or ids.size == 0:
+            continue
+        pgn = j1939.pgn_of_id(int(plan.frame_id))
+        same = j1939.pgns(ids) == pgn
+        if not same.any():
+            continue
+        sas = sorted({int(a) for a in j1939.source_addresses(ids[same])})
+        hints[name] = (
+            f"; {int(counts[same].sum()):,} frame(s) on the bus carry its PGN {pgn} (0x{pgn:04X}) "
+            f"from source address(es) {', '.join(f'0x{a:02X}' for a in sas)}, but the DBC's "
+            f"id 0x{int(plan.frame_id):08X} names SA "
+            f"0x{j1939.source_address_of_id(int(plan.frame_id)):02X}: mark the message J1939 in "
+            "the DBC (VFrameFormat J1939PG / ProtocolType J1939) to match it by PGN, and pick "
+            "a sender with source_address = ...")
+    return hints
+
+
 def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
-                  ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool]:
+                  ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool,
+                             dict[str, str]]:
     names = smap.sources
     if kind == "can":
         from pipelines.recordings.io.can.dbc import CanDecoder
@@ -202,18 +236,19 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
         unknown = {f"{b}:0x{int(i):X}": int(c) for b, i, c in
                    zip(unk["bus"], unk["arbitration_id"].tolist(), unk["count"].tolist(),
                        strict=True)}
-        return series, rep, unknown, bool(frames.absolute)
+        return series, rep, unknown, bool(frames.absolute), _pgn_hints(dec, names, series,
+                                                                       unk)
     if kind == "mcap":
         from pipelines.recordings.io.mcap import read_mcap
 
         series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
         # MCAP log and publish times are ns since the Unix epoch by the format's convention
-        return series, rep, {}, True
+        return series, rep, {}, True, {}
     from pipelines.recordings.io.table import read_table
 
     series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage,
                              time_unit=smap.time_unit)
-    return series, rep, {}, rep.start_time_ns is not None
+    return series, rep, {}, rep.start_time_ns is not None, {}
 
 
 #: the most samples of one ingest's grid (per channel: 8 bytes of value and 1 of flag; 24
@@ -249,7 +284,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         raise RecordingError(f"{p}: no such file")
     smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
     kind = recording_kind(p)
-    series, rep, unknown, absolute = _read_sources(p, kind, smap, salvage)
+    series, rep, unknown, absolute, hints = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
     prepared: list[_Prepared] = []
     # the channels of one CAN message share their time array, hence its checks
@@ -282,7 +317,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
                     source=smap.source)
         if t.size < 2:
             raise RecordingError(f"{p}: source {ch.source!r} (channel {ch.name!r}) has "
-                                 f"{t.size} sample(s); at least two are needed")
+                                 f"{t.size} sample(s); at least two are needed"
+                                 + hints.get(ch.source, ""))
         factor = ch.si_factor(s.unit)
         checks = next((c for tc, c in checked if tc is t), None)
         if checks is None:

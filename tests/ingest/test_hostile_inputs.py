@@ -167,3 +167,27 @@ def test_scheduler_and_tls_options(rec: Path, tmp_path: Path,
                  *args]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_a_j1939_dbc_without_its_attributes_gets_a_hint(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    """Issue 12: a DBC whose EEC1 carries the generic source address 0xFE and no J1939
+    attributes matches no frame of a real engine (SA 0x00); the message says that the PGN
+    is on the bus, from whom, and what to change."""
+    dbc = tmp_path / "eec1.dbc"
+    dbc.write_text('VERSION ""\nNS_ :\nBS_:\nBU_: ECU\n'
+                   f'BO_ {0x80000000 | 0x0CF004FE} EEC1: 8 ECU\n'
+                   ' SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" Vector__XXX\n')
+    log = tmp_path / "engine.log"
+    log.write_text("".join(f"({1700000000 + i / 100:.6f}) can0 0CF00400#00000000803E0000\n"
+                           for i in range(300)))
+    m = tmp_path / "m.toml"
+    m.write_text('dbc = ["eec1.dbc"]\n[channels.speed_in]\nsource = "EEC1.EngSpeed"\n'
+                 'unit = "rpm"\n', encoding="utf-8")
+    assert main(["ingest", str(log), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "'EEC1.EngSpeed' (channel 'speed_in') has 0 sample(s)" in err
+    assert "300 frame(s) on the bus carry its PGN 61444 (0xF004) from source address(es) 0x00"\
+        in err and "names SA 0xFE" in err and "J1939" in err
