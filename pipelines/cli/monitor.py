@@ -74,6 +74,9 @@ def register(subparsers: Any) -> None:
                         "every reversal)")
     p.add_argument("--dead-after", type=float, default=5.0, metavar="S",
                    help="no frames for this long = dead bus, s (default 5)")
+    from pipelines.cli._bus import add_bus_options
+
+    add_bus_options(p)
     p.set_defaults(func=run)
 
 
@@ -182,7 +185,9 @@ def run(args: argparse.Namespace) -> int:
     channel = args.channel if args.channel is not None else default_channel(args.interface)
     if channel is None:
         raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
-    bus = open_bus(args.interface, channel)
+    from pipelines.cli._bus import bus_settings
+
+    bus = open_bus(args.interface, channel, **bus_settings(args))
     out = MonitorOutput(args.out, status_stream())
     attach_output(monitor, out)
     where = f"{args.interface}:{channel}"

@@ -52,6 +52,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--loop", action="store_true", help="start again at the end (Ctrl-C stops)")
     p.add_argument("--absolute-times", action="store_true",
                    help="send the file's own timestamps (default: s since the first frame)")
+    from pipelines.cli._bus import add_bus_options
+
+    add_bus_options(p)
     p.set_defaults(func=run)
 
 
@@ -66,7 +69,9 @@ def run(args: argparse.Namespace) -> int:
     channel = args.channel if args.channel is not None else default_channel(args.interface)
     if channel is None:
         raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
-    bus = open_bus(args.interface, channel)
+    from pipelines.cli._bus import bus_settings
+
+    bus = open_bus(args.interface, channel, **bus_settings(args))
     try:
         try:
             rep = replay(path, bus, rate=args.rate, loop=args.loop,
