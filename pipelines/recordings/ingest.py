@@ -182,6 +182,34 @@ class IngestResult:
         return self._table
 
 
+#: CAN log formats whose start time is the logging PC's wall clock, zone not stated
+WALL_CLOCK_FORMATS = (".blf", ".asc")
+
+
+def _wall_clock_shift(p: Path, kind: str, smap: SignalMap, rep: ReadReport,
+                      warnings: list[str]) -> int:
+    """ns to subtract from a BLF/ASC recording's absolute times to make them UTC: their
+    start is the logging PC's wall clock. With ``[recording] timezone`` the zone's offset
+    at the start; without, 0 and a warning (the wall clock is shown as if UTC)."""
+    name = p.name.lower().removesuffix(".gz")
+    if kind != "can" or not name.endswith(WALL_CLOCK_FORMATS) or rep.start_time_ns is None:
+        return 0
+    if smap.timezone is None:
+        warnings.append(f"{p.name}: the start time is the logging PC's wall clock ("
+                        f"{name.rsplit('.', 1)[1].upper()} states no time zone); it is shown "
+                        "as if UTC: give [recording] timezone = \"Europe/Berlin\" (the "
+                        "logger's) in the channel map to place it")
+        return 0
+    import datetime as _dt
+    import zoneinfo
+
+    wall = _dt.datetime.fromtimestamp(rep.start_time_ns / 1e9, tz=_dt.UTC).replace(tzinfo=None)
+    off = zoneinfo.ZoneInfo(smap.timezone).utcoffset(wall)
+    shift = int(round(off.total_seconds() * 1e9)) if off is not None else 0
+    rep.start_time_ns = int(rep.start_time_ns) - shift
+    return shift
+
+
 def _pgn_hints(dec: Any, names: list[str], series: dict[str, SignalSeries],
                unk: Any) -> dict[str, str]:
     """For a source of a 29-bit DBC message that matched fewer than two frames: the frames
@@ -286,6 +314,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     kind = recording_kind(p)
     series, rep, unknown, absolute, hints = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
+    shift_ns = _wall_clock_shift(p, kind, smap, rep, warnings)
     prepared: list[_Prepared] = []
     # the channels of one CAN message share their time array, hence its checks
     checked: list[tuple[np.ndarray, TimeCheck]] = []
@@ -295,6 +324,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
                               field=f"channels.{ch.name}.source", source=smap.source)
         s = series[ch.source]
         t, v = np.asarray(s.time, dtype=np.int64), np.asarray(s.value, dtype=float)
+        if shift_ns:
+            t = t - shift_ns
         flag = s.flag
         sas: list[int] = []
         if s.source_address is not None and len(s):

@@ -44,7 +44,8 @@ from sim.errors import ConfigError
 
 CANONICAL = tuple(CHANNEL_QUANTITY)
 TIME_SOURCES = ("log_time", "publish_time", "header")
-_TOP_KEYS = {"dbc", "dbc_per_bus", "mcap", "table", "resample", "channels", "description"}
+_TOP_KEYS = {"dbc", "dbc_per_bus", "mcap", "table", "resample", "channels", "description",
+             "recording"}
 _CH_KEYS = {"source", "unit", "ratio", "scale", "source_address", "state"}
 
 
@@ -113,6 +114,9 @@ class SignalMap:
     interpolation: str = "cubic"
     #: the unit of a numeric time column of a table: "s" (default), "ms", "us", "ns"
     time_unit: str | None = None
+    #: the IANA time zone of the logging PC's wall clock that BLF and ASC start times state
+    #: (``[recording] timezone``; None: unknown, the wall clock shown as if UTC)
+    timezone: str | None = None
 
     @property
     def sources(self) -> list[str]:
@@ -249,7 +253,7 @@ def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
 
 def _settings(data: dict[str, Any], source: str, base: Path | None
               ) -> tuple[tuple[str, ...], dict[str, tuple[str, ...]], str, str, float | None,
-                         float | None, str, str, str | None]:
+                         float | None, str, str, str | None, str | None]:
     """The map's settings beside the channels: DBC lists, MCAP, table and resampling."""
     def paths(v: Any, where: str) -> tuple[str, ...]:
         items = [v] if isinstance(v, str) else v
@@ -291,8 +295,20 @@ def _settings(data: dict[str, Any], source: str, base: Path | None
                           f"found {rate:g}", field="resample.rate_hz", source=source)
     gap = None if "max_gap_s" not in rs else _num(rs["max_gap_s"], "resample.max_gap_s",
                                                    source, positive=True)
+    rc = _table(data, "recording", source)
+    _unknown(set(rc), {"timezone"}, "recording.", source)
+    tz = rc.get("timezone")
+    if tz is not None:
+        import zoneinfo
+
+        try:
+            zoneinfo.ZoneInfo(str(tz))
+        except (zoneinfo.ZoneInfoNotFoundError, ValueError):
+            raise ConfigError(f"unknown time zone {tz!r}; expected an IANA name such as "
+                              "\"Europe/Berlin\" or \"UTC\"", field="recording.timezone",
+                              source=source) from None
     return (dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap, source,
-            str(interp), tu)
+            str(interp), tu, None if tz is None else str(tz))
 
 
 def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:

@@ -60,3 +60,43 @@ def test_a_clock_set_back_is_an_error_not_an_interleave(tmp_path: Path) -> None:
     np.testing.assert_allclose(res.table["torque"].to_numpy(), v[:2000], atol=1e-9)
     assert res.report.channels[0].times["backward_jumps"] == 0  # of what was kept
     assert any("2000 sample(s) from there on are dropped" in w for w in res.report.warnings)
+
+
+ASC = """date Mon Jun 1 08:00:00.000 am 2026
+base hex  timestamps absolute
+internal events logged
+Begin Triggerblock Mon Jun 1 08:00:00.000 am 2026
+""" + "".join(f"   {i / 1000:.6f} 1  100             Rx   d 8 {i % 256:02X} 00 00 00 00 00 00 00\n"
+              for i in range(50)) + "End TriggerBlock\n"
+
+
+def test_a_wall_clock_start_is_placed_by_the_maps_time_zone(tmp_path: Path) -> None:
+    """Issue 12: BLF and ASC state the logging PC's wall clock without a zone. It is read
+    the same on every machine (python-can reads it in this machine's zone), said to be a
+    wall clock, and placed by ``[recording] timezone``."""
+    import os
+    import subprocess
+    import sys
+
+    from pipelines.recordings.signals import signal_map_from_dict
+
+    dbc = Path(__file__).resolve().parents[2] / "data" / "dbc" / "ptoid_synthetic.dbc"
+    p = tmp_path / "run.asc"
+    p.write_text(ASC)
+    m = {"dbc": [str(dbc)], "channels": {"torque": {"source": "PtoTorque.ShaftTorque",
+                                                    "unit": "N·m"}}}
+    res = ingest(p, signal_map_from_dict(m))
+    assert res.report.start_time_utc.startswith("2026-06-01T08:00:00")
+    assert any("wall clock" in w and "[recording] timezone" in w for w in res.report.warnings)
+    res = ingest(p, signal_map_from_dict({**m, "recording": {"timezone": "Europe/Berlin"}}))
+    assert res.report.start_time_utc.startswith("2026-06-01T06:00:00")  # CEST is UTC+2
+    assert not any("wall clock" in w for w in res.report.warnings)
+    probe = ("import sys; from pipelines.recordings.io.can.registry import read_frames; "
+             "print(read_frames(sys.argv[1])[1].start_time_ns)")
+    got = {subprocess.run([sys.executable, "-c", probe, str(p)], capture_output=True,
+                          text=True, env=dict(os.environ, TZ=tz, PYTHONDONTWRITEBYTECODE="1"),
+                          cwd=Path(__file__).resolve().parents[2]).stdout.strip()
+           for tz in ("UTC", "America/New_York", "Asia/Tokyo")}
+    assert len(got) == 1, got  # the same start on every machine
+    with pytest.raises(Exception, match="unknown time zone 'Mars/Olympus'"):
+        signal_map_from_dict({**m, "recording": {"timezone": "Mars/Olympus"}})

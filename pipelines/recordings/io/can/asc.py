@@ -25,6 +25,7 @@ time of this machine.
 
 from __future__ import annotations
 
+import datetime
 import re
 from collections.abc import Iterator
 
@@ -310,6 +311,12 @@ class ASCReader(TextLogReader):
                 seconds = _PyCanASC._datetime_to_timestamp(text)
             except ValueError:
                 continue
+            # python-can reads the date as this machine's local time; an ASC date is the
+            # logging PC's wall clock, zone not stated: kept as that wall clock (shown as
+            # if UTC; the channel map's [recording] timezone places it), the same on every
+            # machine
+            wall = datetime.datetime.fromtimestamp(seconds)
+            seconds = wall.replace(tzinfo=datetime.UTC).timestamp()
             self.absolute = True
             self.report.start_time_ns = round(seconds * 1000) * 1_000_000
             break
