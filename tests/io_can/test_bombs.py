@@ -78,3 +78,21 @@ def test_a_line_without_end_is_refused_within_the_budget(tmp_path: Path) -> None
     got = _read(p, salvage=True)
     assert got["frames"] == 5 and got["garbled"] == 1
     assert got["peak_mb"] < BUDGET_MB, got
+
+
+def test_an_impossible_blf_header_size_is_a_header_error(tmp_path: Path) -> None:
+    """Issue 13 item 9: a header size of 0xFFFFFFFF gave "0 sample(s)"."""
+    from pipelines.recordings.io.can.registry import read_frames
+    from pipelines.recordings.io.frames import RecordingError
+
+    src = REPO / "data" / "synthetic" / "backlash.blf"
+    raw = bytearray(src.read_bytes())
+    struct.pack_into("<L", raw, 4, 0xFFFFFFFF)
+    p = tmp_path / "hdr.blf"
+    p.write_bytes(bytes(raw))
+    import pytest
+
+    with pytest.raises(RecordingError, match="damaged BLF file header: it says the header "
+                                             "is 4294967295 bytes long"):
+        read_frames(p)
+    assert len(read_frames(src)[0]) > 1000  # the intact file reads

@@ -57,6 +57,8 @@ LOG_CONTAINER = 10
 MAX_OBJECT = 1 << 24
 #: Largest top-level object (a log container) accepted.
 MAX_CONTAINER = 1 << 26
+#: the longest BLF file header accepted, bytes (144 in every file seen)
+MAX_HEADER = 4096
 #: Decompressed bytes gathered before a scan.
 SCAN_BYTES = 8 << 20
 #: Smallest object that yields a frame (base header 16 + v1 header 16 + 16 bytes).
@@ -316,7 +318,13 @@ class BLFReader(CanLogReader):
                 f"{self.path}: not a BLF file (no \"LOGG\" signature at byte 0"
                 f"{'; the file is shorter than a BLF header' if len(head) < 72 else ''})")
         hdr = FILE_HEADER.unpack(head)
-        header_size = max(int(hdr[1]), FILE_HEADER.size)
+        if not FILE_HEADER.size <= int(hdr[1]) <= MAX_HEADER:
+            # a header size of 0xFFFFFFFF read past the whole file and gave "0 samples"
+            raise RecordingError(
+                f"{self.path}: damaged BLF file header: it says the header is {int(hdr[1])} "
+                f"bytes long (a BLF header is {FILE_HEADER.size} to {MAX_HEADER}; vendor "
+                "tools write 144)")
+        header_size = int(hdr[1])
         self._file_size = int(hdr[10])
         self._object_count = int(hdr[12])
         start = systemtime_ns(tuple(hdr[14:22]))
