@@ -808,11 +808,33 @@ def monitor_recording(path: str | os.PathLike[str], monitor: Monitor, *,
     """Run the streaming path over a CAN log as fast as possible (``--from``).
 
     The file is read in chunks of ``chunk_frames`` frames, each fed as a live batch would be.
+    A file that ends inside a record (a logger still writing it, or a file cut short) is
+    counted up to its last complete frame, and the result says where it ended; any other
+    damage is an error, as for ``ptoid ingest``.
+
+    Raises
+    ------
+    RecordingError
+        The file is damaged other than at its end.
     """
     from pipelines.recordings.io.can.registry import iter_frames
+    from pipelines.recordings.io.frames import RecordingError
 
-    for chunk in iter_frames(path, chunk_frames=chunk_frames):
+    reader = iter_frames(path, chunk_frames=chunk_frames, salvage=True)
+    for chunk in reader:
         monitor.feed_frames(chunk)
+    rep = reader.report
+    # a cut text log's last line is the one garbled line of its truncation
+    bad = rep.garbled[:-1] if rep.truncated_at is not None else rep.garbled
+    if bad or (rep.damage and rep.truncated_at is None):
+        what = rep.damage if not bad else f"{len(bad)} unreadable line(s), the first at " \
+            f"{bad[0][0]}: {bad[0][1]!r}"
+        raise RecordingError(f"{path}: {what}; `ptoid ingest --salvage` reads the rest and "
+                             "lists what was lost")
+    if rep.truncated_at is not None:
+        monitor.warnings.append(
+            f"the file ends inside a record at byte {rep.truncated_at} (still being written, "
+            "or cut short): the frames before it are counted")
     return monitor.finish("end of recording")
 
 

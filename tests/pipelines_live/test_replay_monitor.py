@@ -229,3 +229,18 @@ def test_gate_is_measured_on_the_first_window_then_fixed() -> None:
     exact = monitor_recording(DATA / name, Monitor(_signals(name),
                                                    MonitorSettings(hysteresis=0.0)))
     assert exact.total_count > 20 * res.total_count and exact.hysteresis_Nm == 0.0
+
+
+@pytest.mark.parametrize("name", ["overrun.log", "backlash.blf"])
+def test_from_a_file_still_being_written(tmp_path: Path, name: str) -> None:
+    """Issue 13 item 8: ``--from`` on a file that ends inside a record (a logger still
+    writing it) counts what is complete, says where the file ended, and writes its result."""
+    raw = (DATA / name).read_bytes()
+    cut = tmp_path / name
+    cut.write_bytes(raw[: int(len(raw) * 0.6) + 7])  # ends inside a line / a container
+    out = tmp_path / "live"
+    assert main(["monitor", "--signals", str(_signals(name)), "--from", str(cut),
+                 "--out", str(out)]) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert res["samples"] > 500 and res["frames"] > 1000
+    assert any("ends inside a record at byte" in w for w in res["warnings"]), res["warnings"]
