@@ -119,9 +119,13 @@ def test_a_full_disk_is_retried_by_the_next_run(tmp_path: Path,
                  "--job", "internal"]) == 1
     df = pd.read_csv(out / "summary.csv").set_index("name")
     assert "No space left on device" in df.loc["linear.blf", "error"]
+    kept = out / "_batch" / "pending" / "linear.blf"
+    assert (kept / "manifest.json").is_file()  # the finished analysis waits for the retry
     monkeypatch.delenv("PTOID_FAULT_DISK_FULL")
+    capsys.readouterr()
     assert main(["batch", *inputs, "--out", str(out), "--model", "linear", "--workers", "0",
                  "--job", "internal"]) == 0
-    capsys.readouterr()
+    assert "2 ok, 0 failed, 2 unchanged" in capsys.readouterr().out  # none analysed again
+    assert not kept.exists() and (out / "linear.blf" / "manifest.json").is_file()
     df = pd.read_csv(out / "summary.csv").set_index("name")
     assert (df["status"] == "ok").all()

@@ -32,7 +32,14 @@ from pathlib import Path
 from typing import Any
 
 from pipelines.jsonable import jsonable as clean
-from pipelines.products.batch.files import STATE_DIR, swap_in, write_bytes, write_json
+from pipelines.products.batch.files import (
+    STATE_DIR,
+    BatchError,
+    read_json,
+    swap_in,
+    write_bytes,
+    write_json,
+)
 from pipelines.products.report.io import csv_bytes
 
 #: bump when the job's outputs change meaning: every recording is redone
@@ -216,6 +223,47 @@ def _relocate(folder: Path, final: Path) -> None:
             write_bytes(p, text.replace(str(folder), str(final)).encode("utf-8"), fsync=False)
 
 
+#: where a finished analysis waits when its final write failed (a full disk): the next run
+#: puts it in place without analysing again
+PENDING_DIR = "pending"
+
+
+def _keep_finished(staging: Path, out: Path, name: str) -> Path | None:
+    """Move a complete staging folder (its manifest written) aside for the next run, or
+    None when there is nothing complete to keep or it cannot be moved (a rename needs no
+    space)."""
+    if not (staging / "manifest.json").is_file():
+        return None
+    dest = out / STATE_DIR / PENDING_DIR / name
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        if dest.exists():
+            shutil.rmtree(dest)
+        os.replace(staging, dest)
+    except OSError:
+        return None
+    return dest
+
+
+def commit_pending(out: Path, name: str, content_hash: str, settings_hash: str,
+                   recording: str) -> bool:
+    """Put a finished analysis kept by a run whose final write failed in place, when it is
+    of this file's content and these settings (then True; the recording needs no job)."""
+    dest = out / STATE_DIR / PENDING_DIR / name
+    doc = read_json(dest / "manifest.json") if dest.is_dir() else None
+    if not (isinstance(doc, dict) and doc.get("content_hash") == content_hash
+            and doc.get("settings_hash") == settings_hash and doc.get("file") == recording):
+        if dest.exists():
+            shutil.rmtree(dest, ignore_errors=True)  # stale: another file or settings
+        return False
+    try:
+        swap_in(dest, out / name)
+    except (OSError, BatchError):
+        return False
+    (out / STATE_DIR / ERRORS_DIR / f"{name}.json").unlink(missing_ok=True)
+    return True
+
+
 #: errno values of the system, not of the recording: a full disk, a quota, a read-only or
 #: unwritable folder, an I/O error; such a failure is retried by the next run by itself
 TRANSIENT_ERRNO = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
@@ -300,13 +348,15 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
         timing["commit_s"] = time.perf_counter() - tc
         status, error = "ok", None
     except Exception as exc:
-        shutil.rmtree(staging, ignore_errors=True)
+        kept = _keep_finished(staging, out, spec.name) if is_transient(exc) else None
+        if kept is None:
+            shutil.rmtree(staging, ignore_errors=True)
         status, error = "error", error_message(exc)
         row = {"file": spec.recording}
         doc = {**base, "status": "error", "error": error, "error_type": type(exc).__name__,
                "traceback": traceback.format_exc(limit=8), "row": row,
                "created_utc": dt.datetime.now(dt.UTC).isoformat(),
-               "transient": is_transient(exc)}
+               "transient": is_transient(exc), "kept": None if kept is None else str(kept)}
         try:
             err_file.parent.mkdir(parents=True, exist_ok=True)
             write_json(err_file, clean(doc))

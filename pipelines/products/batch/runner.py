@@ -35,7 +35,14 @@ from pipelines.products.batch.files import (
     text_hash,
 )
 from pipelines.products.batch.inputs import discover, folder_names, sidecar_map
-from pipelines.products.batch.job import ERRORS_DIR, JOB_VERSION, JobSpec, report_available, run_job
+from pipelines.products.batch.job import (
+    ERRORS_DIR,
+    JOB_VERSION,
+    JobSpec,
+    commit_pending,
+    report_available,
+    run_job,
+)
 from pipelines.products.batch.progress import Progress
 from pipelines.products.batch.summary import build_table, write_summary
 
@@ -293,6 +300,9 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
             sh = text_hash(settings)
             spec = JobSpec(str(p), name, str(out_p), str(smap), h, sh, settings, model,
                            driveline, sn, job)
+            if commit_pending(out_p, name, h, sh, str(p)):
+                skipped.append(name)  # finished before; only its final write had failed
+                continue
             if not force:
                 m = _record(out_p, name)
                 e = _error_doc(out_p, name)
