@@ -148,14 +148,51 @@ def run(args: argparse.Namespace) -> int:
     out.write_text(render(prop, recording=rec, kind=kind, dbc=args.dbc, map_path=out),
                    encoding="utf-8")
     load_signal_map(out)  # what was written reads back
+    measured = _measure_engine_ratio(rec, out, prop)
     print(f"wrote {out}, proposed from {len(cands)} source(s) of {rec.name}:")
     for ch, c in prop.chosen.items():
         print(f"  {ch:<12} ← {c.describe()}")
     for n in prop.notes:
         print(f"  note: {n}")
+    if measured is not None:
+        print(f"  speed_in is the engine speed: ratio = {measured:.4g}, measured as the mean "
+              "engine / machine speed of the record (CHECK it against the p.t.o. gear ratio)")
     missing = [ch for ch, c in prop.chosen.items() if not c.unit]
     if missing:
         print(f"  give the unit of {', '.join(missing)} in {out.name}: {rec.name} states none "
               "(units are never guessed)")
     print("  every alternative is listed as a comment under its channel")
     return 0
+
+
+def _measure_engine_ratio(rec: Path, out: Path, prop: Any) -> float | None:
+    """When speed_in is an engine speed, its ratio to the p.t.o. speed is measured from the
+    record (the mean engine speed over the mean machine-side speed: the shaft's twist rate
+    averages out) and written into the map with a CHECK comment; None otherwise."""
+    import numpy as np
+
+    from pipelines.recordings.ingest import ingest
+    from pipelines.recordings.io.frames import RecordingError
+
+    c = prop.chosen.get("speed_in")
+    if c is None or "speed_out" not in prop.chosen or not ({"eng", "engine"} & set(c.words)):
+        return None
+    try:
+        table = ingest(rec, out).table
+    except (RecordingError, ConfigError):
+        return None
+    a = table["speed_in"].to_numpy(dtype=float)
+    b = table["speed_out"].to_numpy(dtype=float)
+    ok = np.isfinite(a) & np.isfinite(b) & (np.abs(b) > 1.0)
+    if np.count_nonzero(ok) < 100:
+        return None
+    ratio = float(np.mean(a[ok]) / np.mean(b[ok]))
+    if not (np.isfinite(ratio) and ratio > 0):
+        return None
+    text = out.read_text(encoding="utf-8")
+    old = "ratio = 1.0   # CHECK: engine speed / p.t.o. speed (the p.t.o. gear ratio, e.g. 3.52)"
+    new = (f"ratio = {ratio:.4g}   # CHECK: engine speed / p.t.o. speed, measured as the "
+           "record's mean engine / machine speed (the p.t.o. gear ratio)")
+    out.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return ratio
+

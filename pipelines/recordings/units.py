@@ -84,7 +84,10 @@ def plausibility(channel: str, si_values: np.ndarray, unit: str) -> str | None:
     q = CHANNEL_QUANTITY.get(channel)
     if q not in PLAUSIBLE:
         return None
-    v = np.abs(np.asarray(si_values, dtype=float))
+    v = np.asarray(si_values, dtype=float)
+    if v.size > 50_000:  # a percentile needs no million samples: every k-th of them
+        v = v[:: v.size // 50_000]
+    v = np.abs(v)
     v = v[np.isfinite(v)]
     if v.size < 10 or not np.any(v > 0):
         return None

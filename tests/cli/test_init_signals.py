@@ -173,3 +173,24 @@ def test_ingest_csv_states_its_units_and_reads_back(tmp_path: Path) -> None:
     for c in ("time", "torque", "speed_in", "speed_out"):
         np.testing.assert_allclose(back[c].to_numpy(float), ref[c].to_numpy(float),
                                    rtol=1e-12, equal_nan=True)
+
+
+def test_an_engine_speed_gets_its_measured_ratio(tmp_path: Path) -> None:
+    """When the drive side is only the engine speed (EEC1), the proposal measures its ratio
+    to the p.t.o. speed from the record instead of leaving 1.0 (a foreign recording's fit
+    with 1.0 is meaningless); the truth is Table 1's 3.52."""
+    from pipelines.cli.init_signals import _measure_engine_ratio
+    from pipelines.recordings.propose import Candidate, Proposal, render
+
+    rec = _copy("backlash.blf", tmp_path)
+    prop = Proposal(chosen={"torque": Candidate("PtoTorque.ShaftTorque", "N.m", 1000.0),
+                            "speed_in": Candidate("EEC1.EngSpeed", "rpm", 100.0),
+                            "speed_out": Candidate("PtoSpeed.SpeedOut", "rpm", 1000.0)})
+    out = tmp_path / "m.toml"
+    out.write_text(render(prop, recording=rec, kind="can", dbc=[str(DBC)], map_path=out),
+                   encoding="utf-8")
+    assert "ratio = 1.0   # CHECK: engine speed" in out.read_text(encoding="utf-8")
+    ratio = _measure_engine_ratio(rec, out, prop)
+    assert ratio == pytest.approx(3.52, rel=0.005)
+    assert f"ratio = {ratio:.4g}   # CHECK" in out.read_text(encoding="utf-8")
+    assert ingest(rec, out).table["speed_in"].notna().sum() > 1000
