@@ -25,6 +25,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from ident.models import candidate
+from ident.noise import noise_scale3
 
 #: default segment length, s, of the smooth models. Many periods of a p.t.o. driveline mode
 #: (2-7 Hz) and many decay times (1/(ν·ω_n) ≈ 0.5 s at ν = 0.1) fit in one segment, so the
@@ -106,8 +107,6 @@ def noise_level(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size < 8:
         return 1.0
-    d3 = np.diff(x, 3)
-    mad = float(np.median(np.abs(d3 - np.median(d3))))
-    sigma = 1.4826 * mad / np.sqrt(20.0)
+    sigma = noise_scale3(x)
     floor = max(1e-6 * float(np.std(x)), 1e-12)
     return max(sigma, floor)

@@ -22,7 +22,7 @@ from sim.errors import ConfigError
 if TYPE_CHECKING:
     import pandas as pd
 
-    from pipelines.recordings.propose import Candidate
+    from pipelines.recordings.propose import Source
 
 
 def register(subparsers: Any) -> None:
@@ -44,8 +44,8 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _can_candidates(listing: pd.DataFrame) -> list[Candidate]:
-    from pipelines.recordings.propose import Candidate
+def _can_sources(listing: pd.DataFrame) -> list[Source]:
+    from pipelines.recordings.propose import Source
 
     out = []
     for r in listing.to_dict("records"):
@@ -53,7 +53,7 @@ def _can_candidates(listing: pd.DataFrame) -> list[Candidate]:
             continue
         sas = tuple(int(x, 16) for x in str(r.get("source_addresses") or "").replace(
             ",", " ").split() if x.startswith("0x"))
-        out.append(Candidate(r["name"], str(r.get("unit") or ""), float(r.get("rate_hz",
+        out.append(Source(r["name"], str(r.get("unit") or ""), float(r.get("rate_hz",
                                                                             math.nan)),
                              int(r.get("count", 0)), bool(r.get("is_state", False)), sas))
     return out
@@ -82,8 +82,8 @@ def _mcap_units(path: Path) -> dict[str, str]:
     return units
 
 
-def _mcap_candidates(path: Path, listing: pd.DataFrame) -> list[Candidate]:
-    from pipelines.recordings.propose import Candidate
+def _mcap_sources(path: Path, listing: pd.DataFrame) -> list[Source]:
+    from pipelines.recordings.propose import Source
 
     units = _mcap_units(path)
     out = []
@@ -93,15 +93,15 @@ def _mcap_candidates(path: Path, listing: pd.DataFrame) -> list[Candidate]:
             continue
         unit = units.get(src) or units.get(f"{r.get('topic')}.{r.get('field')}") or \
             units.get(str(r.get("topic")), "")
-        out.append(Candidate(src, unit, float(r.get("samples_per_s", math.nan)),
+        out.append(Source(src, unit, float(r.get("samples_per_s", math.nan)),
                              int(r.get("messages", 0))))
     return out
 
 
-def _table_candidates(listing: pd.DataFrame) -> list[Candidate]:
-    from pipelines.recordings.propose import Candidate
+def _table_sources(listing: pd.DataFrame) -> list[Source]:
+    from pipelines.recordings.propose import Source
 
-    return [Candidate(str(r["name"]), str(r.get("unit") or ""), float(r.get("rate_hz",
+    return [Source(str(r["name"]), str(r.get("unit") or ""), float(r.get("rate_hz",
                                                                              math.nan)),
                       int(r.get("count", 0)))
             for r in listing.to_dict("records") if r.get("kind") == "numeric"]
@@ -141,9 +141,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("exists already (use --force to overwrite, or --out FILE)",
                           source=str(out))
     listing = contents(rec, list(args.dbc))
-    cands = (_can_candidates(listing) if kind == "can" else
-             _mcap_candidates(rec, listing) if kind == "mcap" else
-             _table_candidates(listing))
+    cands = (_can_sources(listing) if kind == "can" else
+             _mcap_sources(rec, listing) if kind == "mcap" else
+             _table_sources(listing))
     prop = propose(cands, angles=kind != "can")
     out.write_text(render(prop, recording=rec, kind=kind, dbc=args.dbc, map_path=out),
                    encoding="utf-8")

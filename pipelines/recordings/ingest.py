@@ -42,6 +42,8 @@ from sim.errors import ConfigError
 if TYPE_CHECKING:  # pandas is imported when a table is asked for (0.3 s): not by `ptoid ingest`
     import pandas as pd
 
+    from pipelines.recordings.io.can.dbc import CanDecoder
+
 #: default longest interpolated gap, in median source intervals
 GAP_INTERVALS = 3.0
 
@@ -210,7 +212,7 @@ def _wall_clock_shift(p: Path, kind: str, smap: SignalMap, rep: ReadReport,
     return shift
 
 
-def _pgn_hints(dec: Any, names: list[str], series: dict[str, SignalSeries],
+def _pgn_hints(dec: CanDecoder, names: list[str], series: dict[str, SignalSeries],
                unk: Any) -> dict[str, str]:
     """For a source of a 29-bit DBC message that matched fewer than two frames: the frames
     on the bus that carry its J1939 PGN from other source addresses (a DBC written for the
@@ -222,13 +224,11 @@ def _pgn_hints(dec: Any, names: list[str], series: dict[str, SignalSeries],
     counts = np.asarray(unk["count"], dtype=np.int64) if len(unk) else np.zeros(0, int)
     for name in names:
         s = series.get(name)
-        hit = getattr(dec, "_index", {}).get(name)
-        if hit is None or (s is not None and len(s) >= 2):
+        msg = dec.message_id(name)
+        if msg is None or not msg[1] or ids.size == 0 or (s is not None and len(s) >= 2):
             continue
-        plan = hit[0]
-        if not getattr(plan, "is_extended", False) or ids.size == 0:
-            continue
-        pgn = j1939.pgn_of_id(int(plan.frame_id))
+        frame_id = msg[0]
+        pgn = j1939.pgn_of_id(frame_id)
         same = j1939.pgns(ids) == pgn
         if not same.any():
             continue
@@ -236,8 +236,8 @@ def _pgn_hints(dec: Any, names: list[str], series: dict[str, SignalSeries],
         hints[name] = (
             f"; {int(counts[same].sum()):,} frame(s) on the bus carry its PGN {pgn} (0x{pgn:04X}) "
             f"from source address(es) {', '.join(f'0x{a:02X}' for a in sas)}, but the DBC's "
-            f"id 0x{int(plan.frame_id):08X} names SA "
-            f"0x{j1939.source_address_of_id(int(plan.frame_id)):02X}: mark the message J1939 in "
+            f"id 0x{frame_id:08X} names SA "
+            f"0x{j1939.source_address_of_id(frame_id):02X}: mark the message J1939 in "
             "the DBC (VFrameFormat J1939PG / ProtocolType J1939) to match it by PGN, and pick "
             "a sender with source_address = ...")
     return hints
@@ -513,24 +513,21 @@ def table_in_si(df: pd.DataFrame, path: Path) -> pd.DataFrame:
         Canonical columns without a unit, or a unit that measures something else.
     """
     import logging
-    import re
 
     import pandas as pd
 
+    from pipelines.recordings.io.table import TIME_UNITS, split_unit
     from pipelines.recordings.units import CHANNEL_QUANTITY, si_factor
 
     if "rate_hz" in df.attrs and "source" in df.attrs:
         return df  # written by ptoid ingest: SI with its provenance
-    head = re.compile(r"^\s*([^\[\]]+?)\s*\[([^\]]*)\]\s*$")
     rename: dict[str, str] = {}
     scale: dict[str, float] = {}
     no_unit: list[str] = []
     for c in map(str, df.columns):
-        m = head.match(c)
-        bare, unit = (m.group(1), m.group(2).strip()) if m else (c, "")
+        bare, unit = split_unit(c)
         if bare == "time":
-            units = {"": 1.0, "s": 1.0, "sec": 1.0, "seconds": 1.0, "ms": 1e-3, "us": 1e-6,
-                     "ns": 1e-9}
+            units = {"": 1.0, "sec": 1.0, "seconds": 1.0, **TIME_UNITS}
             if unit not in units:
                 raise ConfigError(f"column {c!r}: expected a time in s, ms, us or ns "
                                   f"(found {unit!r})", source=str(path))

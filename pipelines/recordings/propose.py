@@ -27,7 +27,7 @@ from sim.errors import ConfigError
 
 
 @dataclass(frozen=True)
-class Candidate:
+class Source:
     """One source of a recording that could feed a channel.
 
     Attributes
@@ -107,7 +107,7 @@ HINTS: dict[str, dict[str, float]] = {
 PROPOSED = ("torque", "speed_in", "speed_out", "load_torque", "drive_torque")
 
 
-def score(channel: str, c: Candidate) -> float | None:
+def score(channel: str, c: Source) -> float | None:
     """How well ``c`` fits ``channel`` (higher is better), None when it cannot feed it."""
     ws = c.words
     if c.state or NOT_MEASURED & set(ws):
@@ -142,12 +142,12 @@ def score(channel: str, c: Candidate) -> float | None:
 class Proposal:
     """The channels chosen and their alternatives."""
 
-    chosen: dict[str, Candidate] = field(default_factory=dict)
-    alternatives: dict[str, list[Candidate]] = field(default_factory=dict)
+    chosen: dict[str, Source] = field(default_factory=dict)
+    alternatives: dict[str, list[Source]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
 
-def propose(candidates: Sequence[Candidate], angles: bool = False) -> Proposal:
+def propose(candidates: Sequence[Source], angles: bool = False) -> Proposal:
     """Choose a source for each channel of :data:`PROPOSED` (each source feeds at most one
     channel; the channels are filled torque first); with ``angles`` (a recording whose
     angles do not wrap: MCAP, tables) also both angles when both are there."""

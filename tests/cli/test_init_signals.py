@@ -180,12 +180,12 @@ def test_an_engine_speed_gets_its_measured_ratio(tmp_path: Path) -> None:
     to the p.t.o. speed from the record instead of leaving 1.0 (a foreign recording's fit
     with 1.0 is meaningless); the truth is Table 1's 3.52."""
     from pipelines.cli.init_signals import _measure_engine_ratio
-    from pipelines.recordings.propose import Candidate, Proposal, render
+    from pipelines.recordings.propose import Proposal, Source, render
 
     rec = _copy("backlash.blf", tmp_path)
-    prop = Proposal(chosen={"torque": Candidate("PtoTorque.ShaftTorque", "N.m", 1000.0),
-                            "speed_in": Candidate("EEC1.EngSpeed", "rpm", 100.0),
-                            "speed_out": Candidate("PtoSpeed.SpeedOut", "rpm", 1000.0)})
+    prop = Proposal(chosen={"torque": Source("PtoTorque.ShaftTorque", "N.m", 1000.0),
+                            "speed_in": Source("EEC1.EngSpeed", "rpm", 100.0),
+                            "speed_out": Source("PtoSpeed.SpeedOut", "rpm", 1000.0)})
     out = tmp_path / "m.toml"
     out.write_text(render(prop, recording=rec, kind="can", dbc=[str(DBC)], map_path=out),
                    encoding="utf-8")

@@ -18,6 +18,9 @@ import numpy as np
 
 #: Width of the payload matrix: CAN FD frames carry up to 64 bytes.
 MAX_PAYLOAD = 64
+#: the longest line of any text recording (CAN text logs, CSV tables), bytes: a CAN FD
+#: log line is under 400; a longer one is a damaged or binary file, never copied on
+MAX_LINE = 1 << 20
 
 
 #: :attr:`SignalSeries.flag` values (J1939 raw values of a signal's last ranges)

@@ -20,7 +20,7 @@ import re
 import numpy as np
 import pandas as pd
 
-from .frames import ReadReport, RecordingError, SignalSeries
+from .frames import MAX_LINE, ReadReport, RecordingError, SignalSeries
 
 _UNIT = re.compile(r"^(.*?)\s*[\[(]([^\])]*)[\])]\s*$")
 _DECIMAL_COMMA = re.compile(r"^\s*-?\d+,\d+\s*$")
@@ -32,8 +32,6 @@ def _is_parquet(path: str) -> bool:
 
 #: the largest CSV text read (after decompression; a larger table belongs in Parquet)
 MAX_TEXT_BYTES = 1 << 30
-#: the longest line of a CSV table, bytes
-MAX_LINE = 1 << 20
 
 
 def check_text_table(path: str) -> None:
@@ -104,6 +102,15 @@ def _load(path: str) -> tuple[pd.DataFrame, str, int]:
     df.index = pd.RangeIndex(2, len(df) + 2)
     blank = (df == "").all(axis=1)
     return df[~blank], "line", int(blank.sum())
+
+
+def split_unit(header: str) -> tuple[str, str]:
+    """``("torque", "N·m")`` of a ``"torque [N·m]"`` (or ``"torque (N·m)"``) header, the
+    header and ``""`` without a unit."""
+    m = _UNIT.match(header)
+    if m and m.group(1):
+        return m.group(1), m.group(2).strip()
+    return header, ""
 
 
 def _names(columns: list[str]) -> dict[str, tuple[str, str]]:

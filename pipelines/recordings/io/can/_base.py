@@ -16,14 +16,12 @@ from typing import IO, NamedTuple, cast
 
 import numpy as np
 
-from pipelines.recordings.io.frames import FrameTable, ReadReport, RecordingError
+from pipelines.recordings.io.frames import MAX_LINE, FrameTable, ReadReport, RecordingError
 
 from . import _layout
 
 #: Bytes of text handed to a scanner at once (whole lines).
 TEXT_BLOCK = 8 << 20
-#: the longest line a text log may have, bytes (a CAN FD line is under 400)
-MAX_LINE = 1 << 20
 #: Characters of a garbled line kept in the report.
 EXCERPT = 80
 

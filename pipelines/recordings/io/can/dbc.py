@@ -492,6 +492,12 @@ class CanDecoder:
         """Every ``"Message.Signal"`` the DBC(s) define."""
         return list(self._index)
 
+    def message_id(self, name: str) -> tuple[int, bool] | None:
+        """(frame id, 29-bit) of the DBC message that holds ``"Message.Signal"``, or None
+        when the DBC has no such signal."""
+        hit = self._index.get(self._alias.get(name, name))
+        return None if hit is None else (int(hit[0].frame_id), bool(hit[0].is_extended))
+
     def _resolve(self, names: Sequence[str] | None) -> dict[int, tuple[_MessagePlan, list[str]]]:
         plans: dict[int, tuple[_MessagePlan, list[str]]] = {}
         if names is None:
