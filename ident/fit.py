@@ -144,7 +144,7 @@ def nan_spans(table: pd.DataFrame) -> list[tuple[float, float, list[str]]]:
 
 
 #: default relative standard uncertainty of the torque calibration (Type B)
-TORQUE_CALIBRATION = 0.0025
+TORQUE_CALIBRATION = 0.005 / 3 ** 0.5
 #: parameters proportional to the torque gain
 TORQUE_SCALED = ("k", "c", "k1", "slip_torque", "breakaway_torque", "I1", "I2")
 
@@ -208,8 +208,9 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         threads elsewhere (:mod:`ident._parallel`).
     torque_calibration : float
         Relative standard uncertainty of the torque transducers' common gain (Type B,
-        default :data:`TORQUE_CALIBRATION` = 0.25 %, i.e. ±0.5 % at 95 %: a shunt-calibrated
-        strain-gauge telemetry). No record can reveal a gain error, and it scales every
+        default :data:`TORQUE_CALIBRATION` = 0.5 %/√3 = 0.29 %: a shunt-calibrated
+        strain-gauge telemetry of accuracy class 0.5, whose ±0.5 % limit is read as a
+        rectangular distribution, GUM 4.3.7). No record can reveal a gain error, and it scales every
         torque-derived parameter (k, c, k1, slip and breakaway torque, I1, I2); it is added
         in quadrature to their standard errors and intervals. The natural frequency and the
         damping ratio do not depend on it (k and the inertias scale together).

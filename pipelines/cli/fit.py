@@ -51,9 +51,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--drift-knots", default="auto", metavar="SECONDS",
                    help="knot spacing of the twist-drift spline, s (default auto: from the "
                    "speed sensors' error level; 0: offset and linear drift only)")
-    p.add_argument("--torque-calibration", type=float, default=0.25, metavar="PERCENT",
+    p.add_argument("--torque-calibration", type=float, default=None, metavar="PERCENT",
                    help="relative standard uncertainty of the torque transducers' gain, %% "
-                   "(default %(default)g); added to the intervals of k, c, the slip torque "
+                   "(default 0.289 = 0.5/sqrt(3): class 0.5, rectangular); added to the intervals of k, c, the slip torque "
                    "and the inertias (not of the natural frequency, which does not depend on "
                    "it)")
     p.set_defaults(func=run)
@@ -91,7 +91,10 @@ def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
     return pars
 
 
-def _percent(v: float) -> float:
+def _percent(v: float | None) -> float:
+    if v is None:
+        from ident.fit import TORQUE_CALIBRATION
+        return TORQUE_CALIBRATION
     if not 0 <= v < 100:
         raise ConfigError(f"must lie in [0, 100) %, found {v:g}", field="--torque-calibration")
     return v / 100.0

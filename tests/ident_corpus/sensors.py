@@ -16,8 +16,8 @@ What a field set-up on a tractor's J1939 bus records, frame by frame:
   and load torque, 0.2 N·m/bit, each with its own zero offset (±1-3 % of the record's span
   of that signal) and ONE common gain error (±0.1-0.5 %, the same factor on both
   transducers, e.g. one calibration of the DAQ's excitation: a shunt-calibrated class-0.5
-  telemetry, which is what ``ident.fit``'s default torque calibration uncertainty of
-  0.25 % standard, ±0.5 % at 95 %, declares). The truth stays the physical values: the
+  telemetry: ±0.5 % limits, which ``ident.fit``'s default torque calibration uncertainty
+  reads as a rectangular distribution, 0.5 %/√3 = 0.29 % standard). The truth stays the physical values: the
   gain error scales every torque-derived parameter (k, c, T_s, k1, I1, I2) by the gain, so
   a fit can be no closer to the truth than |gain − 1| on those; f_n and angles are not
   affected.
