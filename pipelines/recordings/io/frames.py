@@ -54,6 +54,9 @@ class FrameTable:
         Whether ``timestamp`` is absolute UTC.
     source : str
         File the frames came from.
+    is_brs, is_esi : ndarray of bool
+        CAN FD bit rate switch and error state indicator (False for classic frames; all
+        False when the format does not record them).
     """
 
     timestamp: np.ndarray
@@ -68,6 +71,15 @@ class FrameTable:
     channels: tuple[str, ...] = ()
     absolute: bool = False
     source: str = ""
+    is_brs: np.ndarray = field(default=None)  # type: ignore[assignment]
+    is_esi: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        n = self.timestamp.size
+        if self.is_brs is None:
+            self.is_brs = np.zeros(n, bool)
+        if self.is_esi is None:
+            self.is_esi = np.zeros(n, bool)
 
     def __len__(self) -> int:
         return int(self.timestamp.size)
@@ -85,7 +97,7 @@ class FrameTable:
         return FrameTable(self.timestamp[mask], self.channel[mask], self.arbitration_id[mask],
                           self.is_extended[mask], self.is_fd[mask], self.is_remote[mask],
                           self.is_error[mask], self.dlc[mask], self.data[mask], self.channels,
-                          self.absolute, self.source)
+                          self.absolute, self.source, self.is_brs[mask], self.is_esi[mask])
 
     @staticmethod
     def concat(parts: list[FrameTable]) -> FrameTable:
@@ -115,7 +127,8 @@ class FrameTable:
             np.concatenate([p.is_remote for p in parts]),
             np.concatenate([p.is_error for p in parts]),
             np.concatenate([p.dlc for p in parts]), np.concatenate(datas), tuple(names),
-            parts[0].absolute, parts[0].source)
+            parts[0].absolute, parts[0].source, np.concatenate([p.is_brs for p in parts]),
+            np.concatenate([p.is_esi for p in parts]))
 
 
 @dataclass

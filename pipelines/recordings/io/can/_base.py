@@ -155,7 +155,9 @@ class CanLogReader:
             is_extended=(fl & _layout.F_EXT) != 0, is_fd=(fl & _layout.F_FD) != 0,
             is_remote=(fl & _layout.F_REMOTE) != 0, is_error=(fl & _layout.F_ERROR) != 0,
             dlc=ln, data=np.ascontiguousarray(d[:, :width]),
-            channels=tuple(self._names), absolute=self.absolute, source=self.path)
+            channels=tuple(self._names), absolute=self.absolute, source=self.path,
+            is_brs=((fl & _layout.F_BRS) != 0) & ~classic,
+            is_esi=((fl & _layout.F_ESI) != 0) & ~classic)
         self.report.frames += n
         return table
 
@@ -293,7 +295,8 @@ def _rows(t: FrameTable, a: int, b: int) -> FrameTable:
     """Rows ``a:b`` of a table (views, no copy)."""
     return FrameTable(t.timestamp[a:b], t.channel[a:b], t.arbitration_id[a:b],
                       t.is_extended[a:b], t.is_fd[a:b], t.is_remote[a:b], t.is_error[a:b],
-                      t.dlc[a:b], t.data[a:b], t.channels, t.absolute, t.source)
+                      t.dlc[a:b], t.data[a:b], t.channels, t.absolute, t.source,
+                      t.is_brs[a:b], t.is_esi[a:b])
 
 
 def line_count(block: np.ndarray) -> int:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._layout import DLC2LEN, F_ERROR, F_EXT, F_FD, F_REMOTE
+from ._layout import DLC2LEN, F_BRS, F_ERROR, F_ESI, F_EXT, F_FD, F_REMOTE
 
 #: Largest object accepted inside a container stream (as :data:`.blf.MAX_OBJECT`).
 MAX_OBJECT = 1 << 24
@@ -134,6 +134,10 @@ def scan(b: np.ndarray, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.nd
             fdf = b[p + 13]
             if fdf & 1:
                 fl |= F_FD
+            if fdf & 2:
+                fl |= F_BRS
+            if fdf & 4:
+                fl |= F_ESI
             chan[n] = _u16(b, p)
             dlc[n] = DLC2LEN[b[p + 3] & 15]
             valid = min(b[p + 14], 64)
@@ -149,6 +153,10 @@ def scan(b: np.ndarray, pos: int, ts: np.ndarray, chan: np.ndarray, ident: np.nd
                 fl |= F_REMOTE
             if f64 & 0x1000:
                 fl |= F_FD
+            if f64 & 0x2000:
+                fl |= F_BRS
+            if f64 & 0x4000:
+                fl |= F_ESI
             chan[n] = b[p]
             dlc[n] = DLC2LEN[b[p + 1] & 15]
             valid = b[p + 2]

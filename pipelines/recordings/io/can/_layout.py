@@ -6,7 +6,8 @@ only builds :class:`~pipelines.recordings.io.frames.FrameTable` blocks from thei
 
 Output layout (one row per frame, preallocated): ``ts`` int64 ns, ``chan`` int64 (channel
 number, or a hash of the channel name with ``coff`` the byte offset of one occurrence),
-``ident`` uint32, ``flags`` uint8 (bit 0 extended, 1 FD, 2 remote, 3 error), ``dlc`` uint8,
+``ident`` uint32, ``flags`` uint8 (bit 0 extended, 1 FD, 2 remote, 3 error, 4 bit rate
+switch, 5 error state indicator), ``dlc`` uint8,
 ``data`` uint8 (n, 64).
 """
 
@@ -18,6 +19,8 @@ F_EXT = 1
 F_FD = 2
 F_REMOTE = 4
 F_ERROR = 8
+F_BRS = 16
+F_ESI = 32
 
 #: Value of a hex digit, -1 for any other byte.
 HEXVAL = np.full(256, -1, dtype=np.int8)

@@ -13,7 +13,8 @@ CAN_MESSAGE             1      channel, flags (0x80 remote, 0x01 Tx), dlc, id, 8
 CAN_MESSAGE2            86     same first 16 bytes
 CAN_ERROR_EXT           73     error frame: channel, dlc (offset 10), id (16), data (24)
 CAN_FD_MESSAGE          100    ..., fd flags (13: EDL 1, BRS 2, ESI 4), valid bytes (14), data (20)
-CAN_FD_MESSAGE_64       101    dlc (1), valid (2), id (4), flags (12: remote 0x10, EDL 0x1000)
+CAN_FD_MESSAGE_64       101    dlc (1), valid (2), id (4), flags (12: remote 0x10, EDL 0x1000,
+                               BRS 0x2000, ESI 0x4000)
 ======================  =====  ====================================================
 
 and skips every other object type by its size. Object timestamps are in 10 us when the object
@@ -47,7 +48,7 @@ from pipelines.recordings.io.frames import FrameTable, RecordingError
 
 from . import _layout
 from ._base import CanLogReader
-from ._layout import DLC2LEN, F_ERROR, F_EXT, F_FD, F_REMOTE
+from ._layout import DLC2LEN, F_BRS, F_ERROR, F_ESI, F_EXT, F_FD, F_REMOTE
 
 FILE_HEADER = struct.Struct("<4sLBBBBBBBBQQLL8H8H")
 OBJ_BASE = struct.Struct("<4sHHLL")
@@ -258,7 +259,8 @@ def _decode_run(buf: bytes, pos: int, length: int, osize: int, hsize: int, otype
             keep = np.arange(top) < m[:, None]
             data[rows, :top] = np.where(keep, window(p + 40, top), 0)
         f64 = col("<u4", p + 12)
-        fl = (np.where(f64 & 0x0010, F_REMOTE, 0) | np.where(f64 & 0x1000, F_FD, 0))
+        fl = (np.where(f64 & 0x0010, F_REMOTE, 0) | np.where(f64 & 0x1000, F_FD, 0)
+              | np.where(f64 & 0x2000, F_BRS, 0) | np.where(f64 & 0x4000, F_ESI, 0))
         chan[rows] = col("u1", p)
         dlc[rows] = DLC2LEN[col("u1", p + 1) & 15]
         cid = col("<u4", p + 4)
@@ -275,7 +277,9 @@ def _decode_run(buf: bytes, pos: int, length: int, osize: int, hsize: int, otype
         fl = np.where(col("u1", p + 2) & 0x80, F_REMOTE, 0)
         chan[rows] = col("<u2", p)
         if otype == 100:
-            fl |= np.where(col("u1", p + 13) & 1, F_FD, 0)
+            fdf = col("u1", p + 13)
+            fl |= (np.where(fdf & 1, F_FD, 0) | np.where(fdf & 2, F_BRS, 0)
+                   | np.where(fdf & 4, F_ESI, 0))
             dlc[rows] = DLC2LEN[col("u1", p + 3) & 15]
             valid = np.minimum(col("u1", p + 14), 64)
             keep = np.arange(64) < valid[:, None]
@@ -305,6 +309,8 @@ class BLFReader(CanLogReader):
     """Reader of Vector BLF files (see the module docstring)."""
 
     format_name = "BLF"
+    #: decompressed bytes gathered before a scan (a followed file: 1, every container)
+    scan_bytes = SCAN_BYTES
 
     def _blocks(self) -> Iterator[FrameTable]:
         with self._open_binary() as f:
@@ -408,7 +414,7 @@ class BLFReader(CanLogReader):
             else:
                 self.report.skipped_lines += 1
             off += osize + osize % 4
-            if self._stream_size >= SCAN_BYTES:
+            if self._stream_size >= self.scan_bytes:
                 yield from self._flush()
         yield from self._flush(eof=True)
         if self._file_size > off and not self.path.lower().endswith(".gz"):
