@@ -71,8 +71,8 @@ class FrameTable:
     channels: tuple[str, ...] = ()
     absolute: bool = False
     source: str = ""
-    is_brs: np.ndarray = field(default=None)  # type: ignore[assignment]
-    is_esi: np.ndarray = field(default=None)  # type: ignore[assignment]
+    is_brs: np.ndarray = None  # type: ignore[assignment]  # filled in __post_init__
+    is_esi: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         n = self.timestamp.size
