@@ -1,0 +1,351 @@
+"""J1939 transport protocol (BAM, RTS/CTS), DM1, EC1 reference torque and the empty-source
+diagnostic, on logs written with python-can's writers and checked against a plain-Python
+per-frame reassembly written here."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+from cantools.database.can import Database
+
+from pipelines.recordings.io.can import j1939_tp
+from pipelines.recordings.io.can.dbc import CanDecoder
+from pipelines.recordings.io.can.registry import read_frames
+
+T0 = 1_700_000_000.0
+
+# --------------------------------------------------------------------------- log builders
+
+
+def ext(pgn: int, sa: int, da: int = 0xFF, prio: int = 7) -> int:
+    pf = (pgn >> 8) & 0xFF
+    ps = pgn & 0xFF if pf >= 240 else da
+    return (prio << 26) | ((pgn >> 16) & 0x3) << 24 | pf << 16 | ps << 8 | sa
+
+
+def msg(t: float, arb: int, data: bytes, channel: int = 0) -> can.Message:
+    return can.Message(timestamp=round(T0 + t, 6), arbitration_id=arb, is_extended_id=True,
+                       data=data, dlc=len(data), channel=channel)
+
+
+def cm(t: float, sa: int, da: int, ctrl: int, b1: int, b2: int, b3: int, b4: int,
+       pgn: int) -> can.Message:
+    return msg(t, ext(0xEC00, sa, da), bytes([ctrl, b1, b2, b3, b4, pgn & 0xFF,
+                                              (pgn >> 8) & 0xFF, pgn >> 16]))
+
+
+def packets(payload: bytes) -> list[bytes]:
+    n = -(-len(payload) // 7)
+    pad = payload + b"\xff" * (7 * n - len(payload))
+    return [bytes([k + 1]) + pad[7 * k:7 * k + 7] for k in range(n)]
+
+
+def bam(t: float, sa: int, pgn: int, payload: bytes, gap: float = 0.05,
+        order: list[int] | None = None, drop: tuple[int, ...] = (),
+        dup: tuple[int, ...] = (), stall: tuple[int, float] | None = None
+        ) -> list[can.Message]:
+    """A BAM and its packets ``order`` (1-based numbers; default 1..n), ``gap`` apart;
+    ``stall = (k, s)`` waits ``s`` seconds before the k-th packet sent."""
+    pk = packets(payload)
+    n = len(pk)
+    out = [cm(t, sa, 0xFF, 32, len(payload) & 0xFF, len(payload) >> 8, n, 0xFF, pgn)]
+    seq = [q for q in (order or list(range(1, n + 1))) if q not in drop]
+    for q in dup:
+        seq.insert(seq.index(q) + 1, q)
+    for i, q in enumerate(seq):
+        t += gap + (stall[1] if stall and stall[0] == i + 1 else 0.0)
+        out.append(msg(t, ext(0xEB00, sa, 0xFF), pk[q - 1]))
+    return out
+
+
+def rts_cts(t: float, sa: int, da: int, pgn: int, payload: bytes, block: int = 3,
+            abort_after: int | None = None, ack: bool = True,
+            resend: int | None = None) -> list[can.Message]:
+    """RTS from ``sa`` to ``da``, CTS blocks of ``block`` packets, the acknowledgement;
+    ``abort_after``: the receiver aborts (reason 3) after that many packets; ``resend``: the
+    receiver asks for that packet again after the first block."""
+    pk = packets(payload)
+    n = len(pk)
+    out = [cm(t, sa, da, 16, len(payload) & 0xFF, len(payload) >> 8, n, block, pgn)]
+    nxt, sent = 1, 0
+    while nxt <= n:
+        t += 0.01
+        out.append(cm(t, da, sa, 17, min(block, n - nxt + 1), nxt, 0xFF, 0xFF, pgn))
+        for q in range(nxt, min(n, nxt + block - 1) + 1):
+            t += 0.01
+            out.append(msg(t, ext(0xEB00, sa, da), pk[q - 1]))
+            sent += 1
+            if abort_after is not None and sent == abort_after:
+                t += 0.01
+                out.append(cm(t, da, sa, 255, 3, 0xFF, 0xFF, 0xFF, pgn))
+                return out
+        nxt += block
+        if resend is not None:
+            t += 0.01
+            out.append(cm(t, da, sa, 17, 1, resend, 0xFF, 0xFF, pgn))
+            t += 0.01
+            out.append(msg(t, ext(0xEB00, sa, da), pk[resend - 1]))
+            resend = None
+    if ack:
+        t += 0.01
+        out.append(cm(t, da, sa, 19, len(payload) & 0xFF, len(payload) >> 8, n, 0xFF, pgn))
+    return out
+
+
+def write(path: Path, messages: list[can.Message]) -> Path:
+    messages = sorted(messages, key=lambda m: m.timestamp)
+    with can.Logger(str(path)) as w:
+        for m in messages:
+            w.on_message_received(m)
+    return path
+
+
+# --------------------------------------------------------------------------- the reference
+
+
+def reference(messages: list[can.Message]) -> tuple[list[tuple[float, int, int, bytes]],
+                                                     set[tuple[str, int, int]]]:
+    """Plain-Python, frame-by-frame reassembly: delivered (time s, SA, PGN, payload) and
+    the problem kinds (kind, SA, PGN) it can tell: abort, timeout, missing, out_of_order,
+    duplicate."""
+    sessions: dict[tuple[object, int, int], dict[str, object]] = {}
+    out: list[tuple[float, int, int, bytes]] = []
+    probs: set[tuple[str, int, int]] = set()
+
+    def finish(s: dict[str, object]) -> None:
+        pk = s["pk"]
+        assert isinstance(pk, dict)
+        if s["state"] == "open":
+            n = s["n"]
+            if pk and max(pk) == n:
+                probs.add(("missing", s["sa"], s["pgn"]))  # type: ignore[arg-type]
+        s["state"] = "closed"
+
+    for m in messages:
+        if not m.is_extended_id or m.is_error_frame or m.is_remote_frame:
+            continue
+        i, d, t = m.arbitration_id, bytes(m.data), m.timestamp
+        pf, ps, sa = (i >> 16) & 0xFF, (i >> 8) & 0xFF, i & 0xFF
+        if pf == 0xEC:
+            ctrl, pgn = d[0], d[5] | d[6] << 8 | d[7] << 16
+            if ctrl in (16, 32):
+                old = sessions.get((m.channel, sa, ps))
+                if old is not None:
+                    finish(old)
+                sessions[(m.channel, sa, ps)] = {
+                    "pgn": pgn, "size": d[1] | d[2] << 8, "n": d[3], "pk": {}, "last": t,
+                    "state": "open", "sa": sa, "bam": ctrl == 32, "maxq": 0}
+            elif ctrl == 17:
+                s = sessions.get((m.channel, ps, sa))
+                if s is not None:
+                    s["last"] = t
+            elif ctrl == 255:
+                for key in ((m.channel, sa, ps), (m.channel, ps, sa)):
+                    s = sessions.get(key)
+                    if s is not None and s["pgn"] == pgn and s["state"] == "open":
+                        s["state"] = "aborted"
+                        probs.add(("abort", s["sa"], pgn))  # type: ignore[arg-type]
+        elif pf == 0xEB:
+            s = sessions.get((m.channel, sa, ps))
+            if s is None or s["state"] != "open":
+                if s is not None and s["state"] == "done":
+                    probs.add(("duplicate", sa, s["pgn"]))  # type: ignore[arg-type]
+                continue
+            if t - s["last"] > 0.75:  # type: ignore[operator]
+                s["state"] = "timeout"
+                probs.add(("timeout", sa, s["pgn"]))  # type: ignore[arg-type]
+                continue
+            s["last"] = t
+            q = d[0]
+            pk = s["pk"]
+            assert isinstance(pk, dict)
+            if q in pk:
+                probs.add(("duplicate", sa, s["pgn"]))  # type: ignore[arg-type]
+                if s["bam"]:
+                    continue
+            elif q < s["maxq"]:  # type: ignore[operator]
+                probs.add(("out_of_order", sa, s["pgn"]))  # type: ignore[arg-type]
+            s["maxq"] = max(q, s["maxq"])  # type: ignore[call-overload]
+            pk[q] = d[1:8]
+            if len(pk) == s["n"]:
+                data = b"".join(pk[k] for k in range(1, len(pk) + 1))[:s["size"]]  # type: ignore[misc,index]
+                out.append((t, sa, s["pgn"], data))  # type: ignore[arg-type]
+                s["state"] = "done"
+    for s in sessions.values():
+        if s["state"] == "open":
+            finish(s)
+    return sorted(out), probs
+
+
+def ours(path: Path) -> tuple[list[tuple[float, int, int, bytes]], set[tuple[str, int, int]],
+                              j1939_tp.TpResult]:
+    frames, _ = read_frames(path)
+    res = j1939_tp.reassemble(frames)
+    m = res.messages
+    got = []
+    for k in range(len(m)):
+        pgn = (int(m.arbitration_id[k]) >> 8) & 0x3FFFF
+        got.append((round(int(m.timestamp[k]) / 1e9 - 0, 6), int(m.arbitration_id[k]) & 0xFF,
+                    pgn, bytes(m.data[k, :int(m.dlc[k])])))
+    kinds = {"abort", "timeout", "missing", "out_of_order", "duplicate", "retransmitted"}
+    probs = {("duplicate" if p.kind == "retransmitted" else p.kind, p.source_address,
+              int(p.pgn)) for p in res.problems if p.kind in kinds and p.pgn is not None}
+    return sorted(got), probs, res
+
+
+def payload(n: int, seed: int) -> bytes:
+    return bytes(np.random.default_rng(seed).integers(0, 256, n, dtype=np.uint8))
+
+
+EC1, DM1 = 0xFEE3, 0xFECA
+
+
+# --------------------------------------------------------------------------- transport
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_bam_and_rts_cts_with_abort_timeout_and_disorder(tmp_path: Path, suffix: str) -> None:
+    """A mixed log: good BAM and RTS/CTS sessions from two senders, interleaved, plus one
+    aborted, one timed out, one out of order, one with a lost packet and one duplicate."""
+    ms = (bam(0.0, 0x00, EC1, payload(39, 1))                      # good BAM, 6 packets
+          + bam(0.02, 0x03, DM1, payload(14, 2))                   # good, interleaved
+          + rts_cts(0.5, 0x00, 0xF9, EC1, payload(39, 3))          # good RTS/CTS
+          + rts_cts(1.5, 0x03, 0xF9, 0xFEDA, payload(30, 4), abort_after=2)  # aborted
+          + bam(2.0, 0x00, DM1, payload(22, 5), stall=(3, 1.0))    # timeout before packet 3
+          + bam(4.0, 0x00, EC1, payload(39, 6), order=[1, 3, 2, 4, 5, 6])  # out of order
+          + bam(5.0, 0x03, EC1, payload(39, 7), drop=(4,))         # packet 4 lost
+          + bam(6.0, 0x03, DM1, payload(18, 8), dup=(2,))          # packet 2 twice
+          + rts_cts(7.0, 0x00, 0xF9, 0xFEDA, payload(60, 9), block=4, resend=2))
+    path = write(tmp_path / f"tp{suffix}", ms)
+    theirs = list(can.LogReader(str(path)))
+    want, want_p = reference(theirs)
+    got, got_p, res = ours(path)
+    # times from the first frame (python-can's ASC reader starts at 0, ours at the header)
+    frames, _ = read_frames(path)
+    got = [(round(t - frames.timestamp[0] / 1e9, 6), sa, pgn, d) for t, sa, pgn, d in got]
+    want = [(round(t - theirs[0].timestamp, 6), sa, pgn, d) for t, sa, pgn, d in want]
+    assert len(want) == 6  # 2 good BAMs, 2 RTS/CTS, the disordered and the doubled BAM
+    assert got == want
+    assert got_p == want_p
+    assert {p.kind for p in res.problems} >= {"abort", "timeout", "out_of_order", "missing",
+                                              "duplicate", "retransmitted"}
+    assert res.sessions == 9 and res.bam == 6 and res.rts == 3
+    ab = next(p for p in res.problems if p.kind == "abort")
+    assert "reason 3: timeout" in ab.text and "after 2 of 5 packets" in ab.text
+    to = next(p for p in res.problems if p.kind == "timeout")
+    assert to.pgn == DM1 and to.source_address == 0 and "after 2 of 4 packets" in to.text
+    # the reassembled message keeps its sender and the announced size
+    m = res.messages
+    assert m.dlc.dtype == np.uint16 and sorted(set(m.dlc.tolist())) == [14, 18, 39, 60]
+    assert {int(i) >> 26 for i in m.arbitration_id} == {j1939_tp.MESSAGE_PRIORITY}
+
+
+def test_random_sessions_agree_with_the_reference(tmp_path: Path) -> None:
+    """Forty random sessions (senders, sizes, lost/doubled/swapped packets, stalls, aborts,
+    interleaved) give the messages of the per-frame reference, byte for byte."""
+    rng = np.random.default_rng(42)
+    ms: list[can.Message] = []
+    busy: dict[int, float] = {}
+    for k in range(40):
+        sa = int(rng.choice([0x00, 0x03, 0x0B, 0x21]))
+        t = max(busy.get(sa, 0.0), float(rng.uniform(0, 20)))
+        size = int(rng.integers(9, 120))
+        data = payload(size, 100 + k)
+        n = -(-size // 7)
+        pgn = int(rng.choice([EC1, DM1, 0xFEDA, 0xFEEB]))
+        roll = rng.random()
+        if roll < 0.6:
+            order = list(range(1, n + 1))
+            drop: tuple[int, ...] = ()
+            dup: tuple[int, ...] = ()
+            stall = None
+            r2 = rng.random()
+            if r2 < 0.15 and n > 2:
+                i = int(rng.integers(0, n - 1))
+                order[i], order[i + 1] = order[i + 1], order[i]
+            elif r2 < 0.3:
+                drop = (int(rng.integers(1, n + 1)),)
+            elif r2 < 0.45:
+                dup = (int(rng.integers(1, n + 1)),)
+            elif r2 < 0.55 and n > 1:
+                stall = (int(rng.integers(2, n + 1)), 0.9)
+            part = bam(t, sa, pgn, data, gap=float(rng.uniform(0.01, 0.15)), order=order,
+                       drop=drop, dup=dup, stall=stall)
+        else:
+            part = rts_cts(t, sa, 0xF9, pgn, data, block=int(rng.integers(1, 8)),
+                           abort_after=int(rng.integers(1, n + 1)) if rng.random() < 0.2
+                           else None)
+        busy[sa] = part[-1].timestamp - T0 + 1.0
+        ms += part
+    path = write(tmp_path / "random.blf", ms)
+    want, _ = reference(list(can.LogReader(str(path))))
+    got, _, res = ours(path)
+    assert len(want) > 20
+    assert got == want
+    assert len(res.messages) == len(want)
+
+
+def test_orphans_and_bad_announcements_are_reported(tmp_path: Path) -> None:
+    ms = [msg(0.1, ext(0xEB00, 0x05), bytes([1, 1, 2, 3, 4, 5, 6, 7])),   # no session
+          cm(0.2, 0x05, 0xFF, 32, 20, 0, 9, 0xFF, EC1),                  # 20 bytes, 9 packets
+          cm(0.3, 0x06, 0x00, 19, 9, 0, 2, 0xFF, EC1)]                   # ack of nothing
+    frames, _ = read_frames(write(tmp_path / "odd.blf", ms))
+    res = j1939_tp.reassemble(frames)
+    kinds = sorted(p.kind for p in res.problems)
+    assert kinds == ["bad_announcement", "orphan", "orphan"]
+    assert len(res.messages) == 0
+    assert any("announces 20 bytes in 9 packets" in p.text for p in res.problems)
+    assert json.dumps(res.to_dict())  # JSON-ready
+
+
+# --------------------------------------------------------------------------- DBC decoding
+
+
+TP_DBC = """VERSION ""
+NS_ :
+BS_:
+BU_: N
+BO_ 2566841342 EC1: 39 N
+ SG_ EngSpeedAtIdlePoint1 : 0|16@1+ (0.125,0) [0|8031.875] "rpm" N
+ SG_ EngReferenceTorque : 152|16@1+ (1,0) [0|64255] "Nm" N
+ SG_ EngMomentaryOverspeedEnable : 304|2@1+ (1,0) [0|3] "" N
+BO_ 2365473534 EEC1: 8 N
+ SG_ ActualEngPercentTorque : 16|8@1+ (1,-125) [-125|125] "%" N
+ SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" N
+BA_DEF_ "ProtocolType" STRING ;
+BA_ "ProtocolType" "J1939";
+"""
+
+
+def ec1_payload(ref_nm: int, idle_rpm: float = 800.0) -> bytes:
+    b = bytearray(b"\xff" * 39)
+    b[0:2] = int(idle_rpm / 0.125).to_bytes(2, "little")
+    b[19:21] = ref_nm.to_bytes(2, "little")
+    b[38] = 0xFC | 0x01
+    return bytes(b)
+
+
+def test_reassembled_ec1_decodes_through_the_dbc_like_cantools(tmp_path: Path) -> None:
+    dbc = tmp_path / "tp.dbc"
+    dbc.write_text(TP_DBC)
+    ms = (bam(0.0, 0x00, EC1, ec1_payload(2300)) + rts_cts(1.0, 0x01, 0xF9, EC1,
+                                                            ec1_payload(1500, 700.0)))
+    frames, _ = read_frames(write(tmp_path / "ec1.blf", ms))
+    res = j1939_tp.reassemble(frames)
+    out = CanDecoder(dbc).decode(res.messages)
+    db = cantools.database.load_file(dbc)
+    assert isinstance(db, Database)
+    want = [db.decode_message("EC1", bytes(res.messages.data[k, :39]), decode_choices=False)
+            for k in range(2)]
+    for sig in ("EngReferenceTorque", "EngSpeedAtIdlePoint1", "EngMomentaryOverspeedEnable"):
+        assert out[f"EC1.{sig}"].value.tolist() == [w[sig] for w in want]  # type: ignore[index,call-overload]
+    assert out["EC1.EngReferenceTorque"].value.tolist() == [2300.0, 1500.0]
+    assert out["EC1.EngReferenceTorque"].source_address.tolist() == [0x00, 0x01]  # type: ignore[union-attr]
+    # the raw frames alone hold no EC1 (it is never a single frame)
+    assert len(CanDecoder(dbc).decode(frames, ["EC1.EngReferenceTorque"])[
+        "EC1.EngReferenceTorque"]) == 0
