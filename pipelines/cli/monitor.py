@@ -7,13 +7,17 @@ Usage::
                   [--sn CURVE.toml] [--dead-after 5]
     ptoid monitor --replay RECORDING [--rate 1.0|max] [--loop] [--signals MAP] [...]
     ptoid monitor --from RECORDING [--signals MAP] [...]
+    ptoid monitor --follow RECORDING [--poll 0.2] [--idle-timeout S] [--signals MAP] [...]
 
 Reads CAN frames from the bus; with ``--replay`` replays a CAN log onto a virtual bus of
 this process with its recorded timing and monitors that bus (python-can's ``virtual`` bus is
 per process: a ``ptoid replay --interface virtual`` in another shell is never seen; between
 processes use ``udp_multicast`` or SocketCAN); with ``--from`` runs the file through the same
-streaming path as fast as possible. ``--signals`` defaults to the recording's sidecar
-``RECORDING.signals.toml`` with ``--replay``/``--from``. Shows a status line on a terminal,
+streaming path as fast as possible; with ``--follow`` tails a log that a logger is still
+writing (``.blf .asc .log .trc .csv``), counting each complete frame as it is written, until
+Ctrl-C, SIGTERM or ``--idle-timeout`` s without growth. ``--signals`` defaults to the
+recording's sidecar ``RECORDING.signals.toml`` with ``--replay``/``--from``/``--follow``.
+Shows a status line on a terminal,
 appends periodic estimates to ``DIR/estimates.jsonl`` and writes ``DIR/result.json`` on
 Ctrl-C, at the end of the recording or on a dead bus (no frames for ``--dead-after`` s:
 exit code 2, the message names the interface's limits). See docs/live.md.
@@ -48,9 +52,18 @@ def register(subparsers: Any) -> None:
                    "python-can's)")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (signals.toml); default with --replay/--from: the "
-                   "recording's RECORDING.signals.toml")
+                   "recording's RECORDING.signals.toml (also with --follow)")
     p.add_argument("--from", dest="recording", metavar="RECORDING",
                    help="run over a CAN log instead of a bus, as fast as possible")
+    p.add_argument("--follow", metavar="RECORDING",
+                   help="tail a CAN log that is still being written (.blf .asc .log .trc "
+                   ".csv): each complete frame is counted as it is written; ends on Ctrl-C, "
+                   "SIGTERM or --idle-timeout, and writes result.json like --from")
+    p.add_argument("--poll", type=float, default=0.2, metavar="S",
+                   help="with --follow: interval between looks at the file, s (default 0.2)")
+    p.add_argument("--idle-timeout", type=float, default=None, metavar="S",
+                   help="with --follow: end when the file has not grown for S s (default: "
+                   "follow until Ctrl-C or SIGTERM)")
     p.add_argument("--replay", metavar="RECORDING",
                    help="replay a CAN log onto a virtual bus of this process with its "
                    "recorded timing and monitor it (replay and monitor in one command)")
@@ -90,7 +103,7 @@ def _signals(args: argparse.Namespace) -> str | Path:
     """The channel map: ``--signals``, else the sidecar of the --replay/--from recording."""
     if args.signals is not None:
         return str(args.signals)
-    rec = args.replay or args.recording
+    rec = args.replay or args.recording or args.follow
     if rec is None:
         raise PtoidError("--signals: give the channel map (signals.toml) of the bus")
     from pipelines.recordings.sidecar import sidecar_map
@@ -153,16 +166,19 @@ def run(args: argparse.Namespace) -> int:
     )
 
     sources = [n for n, v in (("--from", args.recording), ("--replay", args.replay),
-                              ("--interface", args.interface)) if v is not None]
+                              ("--follow", args.follow), ("--interface", args.interface))
+               if v is not None]
     if len(sources) > 1:
-        raise PtoidError(f"give one of --interface, --replay FILE or --from FILE; found "
-                         f"{' and '.join(sources)}")
+        raise PtoidError(f"give one of --interface, --replay FILE, --from FILE or --follow "
+                         f"FILE; found {' and '.join(sources)}")
     if not sources:
         raise PtoidError("give --interface and --channel of the bus, --replay RECORDING "
-                         "(replay and monitor here) or --from RECORDING")
+                         "(replay and monitor here), --from RECORDING or --follow RECORDING")
     if args.replay is None and (args.rate != 1.0 or args.loop):
         raise PtoidError("--rate and --loop go with --replay RECORDING")
-    rec = args.replay or args.recording
+    if args.follow is None and (args.poll != 0.2 or args.idle_timeout is not None):
+        raise PtoidError("--poll and --idle-timeout go with --follow RECORDING")
+    rec = args.replay or args.recording or args.follow
     if rec is not None and not Path(rec).is_file():
         raise PtoidError(f"{rec}: no such file")
     settings = MonitorSettings(window=args.window, every=args.every,
@@ -182,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.replay is not None:
         return _run_replay(args, monitor)
+    if args.follow is not None:
+        return _run_follow(args, monitor)
     channel = args.channel if args.channel is not None else default_channel(args.interface)
     if channel is None:
         raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
@@ -228,6 +246,43 @@ def _run_replay(args: argparse.Namespace, monitor: Any) -> int:
     print(f"{where} ({rep.frames:,} frames sent {pace}, {rep.recorded_s:.3f} s recorded in "
           f"{rep.wall_s:.3f} s)")
     print(_summary(res, src.name, path))
+    if args.out is None:
+        print(json.dumps({k: v for k, v in res.to_dict().items() if k != "events"}))
+    return 0
+
+
+def _run_follow(args: argparse.Namespace, monitor: Any) -> int:
+    """``--follow``: tail the log until Ctrl-C, SIGTERM or the idle timeout."""
+    import signal
+    import threading
+
+    from pipelines.live.follow import FollowError, follow_recording
+    from pipelines.live.monitor import MonitorOutput, attach_output, status_stream
+
+    src = Path(args.follow)
+    out = MonitorOutput(args.out, status_stream())
+    attach_output(monitor, out)
+    stop = threading.Event()
+
+    def _stop(signum: int, frame: object) -> None:
+        stop.set()
+
+    handlers = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        res = follow_recording(src, monitor, stop=stop, poll=args.poll,
+                               idle_timeout=args.idle_timeout)
+    except FollowError as exc:
+        path = out.final(exc.result)
+        print(f"ptoid monitor: error: {exc}" + (f"; result {path}" if path else ""),
+              file=sys.stderr)
+        return 2
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    path = out.final(res)
+    print(_summary(res, src.name, path))
+    for w in res.warnings:
+        print(f"  note: {w}")
     if args.out is None:
         print(json.dumps({k: v for k, v in res.to_dict().items() if k != "events"}))
     return 0

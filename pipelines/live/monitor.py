@@ -309,8 +309,9 @@ class MonitorResult:
     gate_note : str
         Where the gate came from.
     status : str
-        ``"running"``, ``"interrupted"``, ``"end of recording"``, ``"stopped"`` or
-        ``"dead bus"``.
+        ``"running"``, ``"interrupted"``, ``"end of recording"``, ``"stopped"``,
+        ``"dead bus"``; following a file (:mod:`pipelines.live.follow`) also
+        ``"idle timeout"``, ``"file replaced"`` or ``"damaged"``.
     """
 
     time_s: float
