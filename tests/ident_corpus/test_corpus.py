@@ -33,6 +33,7 @@ fit achieves against them today are in ``ACHIEVED`` (and the README); the issue'
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -132,7 +133,7 @@ ACHIEVED = {
     "I1": 36, "I2": 36,           # within 5 %, of 36
     "fn": 33,                     # within 1 %, of 36
     "pitch": 8,                   # sprag or memory right, of the 8 right-model overrun cases
-    "coverage": 141,              # of 162 nominal 95 % intervals
+    "coverage": 147,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
 }
 SLACK = 1
 
@@ -206,3 +207,26 @@ def test_interval_coverage(evaluation):
 def test_reliable(evaluation, name):
     r = _row(evaluation, name)
     assert r["reliable"] is True, f"{name}: reliable = {r['reliable']}; {r['warnings']}"
+
+
+def test_readme_states_the_achieved_counts():
+    # every count of the README's validation table is the one asserted above (ACHIEVED)
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    rows = {
+        "right model": ["model_right"],
+        "k within 1 % (right model)": ["k"],
+        "c within 5 % (right model)": ["c"],
+        "backlash within 5 % / free play within 5 % / k1 within 10 %":
+            ["backlash", "freeplay", "k1"],
+        "slip torque within 3 %": ["slip_torque"],
+        "overrun clutch kind (sprag p = 0 / memory p = ∞), right-model cases": ["pitch"],
+        "I1 and I2 within 5 %, without a driveline file": ["I1"],
+        "model natural frequency within 1 %": ["fn"],
+        "95 % intervals covering the truth": ["coverage"],
+    }
+    for label, keys in rows.items():
+        line = next((ln for ln in text.splitlines() if ln.startswith(f"| {label} |")), None)
+        assert line is not None, f"README has no row {label!r}"
+        achieved = line.split("|")[2]
+        counts = [int(m) for m in re.findall(r"(\d+) / \d+", achieved)]
+        assert counts[:len(keys)] == [ACHIEVED[k] for k in keys], (label, achieved)
