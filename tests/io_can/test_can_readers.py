@@ -38,6 +38,12 @@ def _roundtrip(tmp_path: Path, suffix: str, gz: bool = False, n: int = 3000) -> 
         assert table.absolute and report.start_time_ns is not None
         start = report.start_time_ns  # the trigger block's date: the first frame, to the ms
         assert abs(start / 1e9 - msgs[0].timestamp) < 1e-3
+        # python-can reads a CANFD line of data length 0 as a remote frame; its writer's
+        # flags column says a data frame (EDL set, no RTR), as the messages written were
+        for m, w in zip(theirs, msgs, strict=True):
+            if m.is_fd and m.is_remote_frame:
+                assert not w.is_remote_frame and not w.data
+                m.is_remote_frame = False
     assert_matches_python_can(table, theirs, tol_s=tol, start_ns=start, channel=chan)
     assert report.frames == len(table) and not report.garbled and report.damage == ""
     assert report.truncated_at is None

@@ -162,13 +162,15 @@ def read_python_can(reader: Iterable[can.Message]) -> list[can.Message]:
 
 
 def assert_python_can(table: FrameTable, messages: list[can.Message], *,
-                      deviations: Iterable[str] = (), channel: bool = True) -> None:
+                      deviations: Iterable[str] = (), channel: bool = True,
+                      error_ids: bool = True) -> None:
     """The table agrees with python-can's messages frame by frame.
 
     Compared: relative times (to 1 µs), ids, the extended/remote/error/FD/BRS/ESI flags, the
     payload bytes and the payload length (python-can's ``len(data)``; for a remote frame its
     ``dlc``, at most 8), python-can's ``dlc`` (unless a deviation) and the 0-based channel
-    number. ``deviations`` names the fields
+    number (``error_ids`` False: the format stores no id for an error frame, and python-can's
+    error frames get its default "extended id 0": not compared). ``deviations`` names the fields
     python-can reads against the specification in this file (``"is_fd"``, ``"is_brs"``,
     ...); for those the test asserts the specification instead, and that python-can does
     differ somewhere (so the note is true).
@@ -185,6 +187,8 @@ def assert_python_can(table: FrameTable, messages: list[can.Message], *,
     for name, attr in fields.items():
         ours = np.asarray(getattr(table, name))
         theirs = np.array([getattr(m, attr) for m in messages])
+        if not error_ids and name in ("is_extended", "arbitration_id"):
+            ours, theirs = ours[~err], theirs[~err]
         if name in dev:
             assert np.any(ours != theirs), f"python-can no longer deviates in {name}"
             continue

@@ -15,7 +15,9 @@ from numba import njit
 
 from ._layout import (  # noqa: F401  (re-exported: the format modules use them)
     DLC2LEN,
+    F_BRS,
     F_ERROR,
+    F_ESI,
     F_EXT,
     F_FD,
     F_REMOTE,

@@ -18,14 +18,22 @@ frames (``Start of measurement``, ``1 Statistic: ...``, ``CAN 1 Status: ...``, `
 are counted as skipped; a line that looks like a frame but does not parse (bad id, missing
 bytes, a line cut short) or fits no known form is garbled (python-can skips it silently).
 
-The times are relative to the trigger block's date (else the ``date`` line), which makes the
-table absolute. ASC dates carry no time zone: like python-can, they are read as the local
-time of this machine.
+The times are relative to the first trigger block's date (else the ``date`` line), which makes
+the table absolute. ASC dates carry no time zone: they are the logging PC's wall clock, read
+locale-independently by :mod:`.asc_date` and kept as written (ingest's time zone places them
+in UTC). A date that is not understood is an error naming its line (``salvage``: the times
+stay relative).
+
+``CANFD`` lines: the ``<flags>`` column (hex, after the data, the duration and the length)
+decides: 0x1000 (EDL) a CAN FD frame, 0x10 a remote frame; a classic frame logged on an FD
+channel has EDL clear and is a classic frame (python-can marks every CANFD line as FD and a
+data length of 0 as remote). BRS and ESI are the columns after the id (or symbolic name).
+Lines without the flags column are read as python-can reads them.
 """
 
 from __future__ import annotations
 
-import datetime
+import calendar
 import re
 from collections.abc import Iterator
 
@@ -36,7 +44,8 @@ from pipelines.recordings.io.frames import FrameTable
 
 from . import _scan
 from ._base import ScanOutputs, TextLogReader
-from ._scan import F_ERROR, F_EXT, F_FD, F_REMOTE, parse_num, skip_ws, tok_end
+from ._scan import F_BRS, F_ERROR, F_ESI, F_EXT, F_FD, F_REMOTE, parse_num, skip_ws, tok_end
+from .asc_date import EXPECTED, parse_asc_date
 
 KW_CANFD = np.frombuffer(b"canfd", np.uint8).copy()
 KW_ERROR = np.frombuffer(b"errorframe", np.uint8).copy()
@@ -75,19 +84,20 @@ def _ident(b: np.ndarray, s: int, e: int, base: int) -> tuple[int, int, bool]:
 
 @njit(cache=True)
 def _data(b: np.ndarray, i: int, e: int, count: int, base: int, data: np.ndarray,
-          row: int) -> bool:
-    """Read ``count`` byte tokens from ``i`` into ``data[row]``."""
+          row: int) -> int:
+    """Read ``count`` byte tokens from ``i`` into ``data[row]``: the index after the last
+    one, -1 when they are not there."""
     for k in range(count):
         s = skip_ws(b, i, e)
         t = tok_end(b, s, e)
         if t == s:
-            return False
+            return -1
         v, ok = _num(b, s, t, base)
         if not ok or v > 255:
-            return False
+            return -1
         data[row, k] = v
         i = t
-    return True
+    return i
 
 
 @njit(cache=True)
@@ -137,7 +147,7 @@ def _classic(b: np.ndarray, s: int, e: int, base: int, row: int, ident: np.ndarr
     # a classic frame carries at most 8 bytes whatever its DLC field says (codes 9-15 and
     # vendor values such as 0x40, python-can reads them so): its first 8 bytes are read
     n = _scan.DLC2LEN[min(code, 15)]
-    if not _data(b, l1, e, min(8, n), base, data, row):
+    if _data(b, l1, e, min(8, n), base, data, row) < 0:
         return -1
     flags[row] = fl
     dlc[row] = n
@@ -171,19 +181,22 @@ def _fd(b: np.ndarray, s: int, e: int, base: int, row: int, chan: np.ndarray,
     # optional symbolic name: the token after the id is BRS when it is all digits
     t0 = skip_ws(b, a1, e)
     t1 = tok_end(b, t0, e)
-    _v, isdig = _scan.parse_dec(b, t0, t1)
+    brs, isdig = _scan.parse_dec(b, t0, t1)
     if not isdig:
         t0 = skip_ws(b, t1, e)
         t1 = tok_end(b, t0, e)
-        _v, isdig = _scan.parse_dec(b, t0, t1)
+        brs, isdig = _scan.parse_dec(b, t0, t1)
         if not isdig:
             return -1
     e0 = skip_ws(b, t1, e)  # esi
     e1 = tok_end(b, e0, e)
+    esi, ok = _scan.parse_dec(b, e0, e1)
+    if not ok:
+        return -1
     k0 = skip_ws(b, e1, e)  # dlc
     k1 = tok_end(b, k0, e)
     code, ok = _num(b, k0, k1, base)
-    if not ok or e1 == e0:
+    if not ok:
         return -1
     n0 = skip_ws(b, k1, e)  # data length (decimal)
     n1 = tok_end(b, n0, e)
@@ -191,13 +204,34 @@ def _fd(b: np.ndarray, s: int, e: int, base: int, row: int, chan: np.ndarray,
     if not ok or length > 64:
         return -1
     ident[row] = cid
-    if length == 0:
-        flags[row] = fl | F_FD | F_REMOTE
+    p = _data(b, n1, e, length, base, data, row)
+    if p < 0:
+        return -1
+    # <duration> <length> <flags (hex)>: EDL 0x1000 says a CAN FD frame (a classic frame on
+    # an FD channel has it clear), 0x10 a remote frame; lines without the flags column are
+    # read as python-can reads them (FD; data length 0 a remote frame)
+    for _k in range(2):
+        p = tok_end(b, skip_ws(b, p, e), e)
+    f0 = skip_ws(b, p, e)
+    f1 = tok_end(b, f0, e)
+    vflags, has_flags = _scan.parse_hex(b, f0, f1)
+    if has_flags:
+        fd = (vflags & 0x1000) != 0
+        remote = (vflags & 0x10) != 0
+    else:
+        fd = True
+        remote = length == 0
+    if fd:
+        fl |= F_FD
+        if brs == 1:
+            fl |= F_BRS
+        if esi == 1:
+            fl |= F_ESI
+    if remote:
+        flags[row] = fl | F_REMOTE
         dlc[row] = min(code, 255)
         return 1
-    if not _data(b, n1, e, length, base, data, row):
-        return -1
-    flags[row] = fl | F_FD
+    flags[row] = fl
     dlc[row] = length
     return 1
 
@@ -283,42 +317,41 @@ class ASCReader(TextLogReader):
 
     def _header(self) -> tuple[int, bool]:
         """(base, relative) from the header; sets the absolute start time."""
-        from can.io.asc import ASCReader as _PyCanASC
-
         with self._open_binary() as f:
-            head = f.read(_HEADER_SCAN).decode("latin-1")
+            raw_head = f.read(_HEADER_SCAN)
+        try:  # CANoe writes the PC's code page (German month names in cp1252)
+            head = raw_head.decode("utf-8")
+        except UnicodeDecodeError:
+            head = raw_head.decode("cp1252", "replace")
         base = 16
         relative = False
-        date: str | None = None
-        trigger: str | None = None
-        for raw in head.splitlines():
+        dates: list[tuple[int, str]] = []
+        for number, raw in enumerate(head.splitlines(), 1):
             line = raw.strip()
-            if m := re.match(r"date\s+\w+\s+(?P<d>.+)", line, re.IGNORECASE):
-                date = m.group("d")
+            if m := re.match(r"date\s+(?P<d>.+)", line, re.IGNORECASE):
+                dates.append((number, m.group("d")))
             elif m := re.match(r"base\s+(?P<b>hex|dec)(?:\s+timestamps\s+(?P<t>absolute|"
                                r"relative))?", line, re.IGNORECASE):
                 base = 10 if m.group("b").lower() == "dec" else 16
                 relative = (m.group("t") or "").lower() == "relative"
-            elif m := re.match(r"begin\s+triggerblock\s+\w+\s+(?P<d>.+)", line, re.IGNORECASE):
-                trigger = m.group("d")
+            elif m := re.match(r"begin\s+triggerblock(?:\s+(?P<d>.+))?", line, re.IGNORECASE):
+                if m.group("d"):
+                    dates.insert(0, (number, m.group("d")))
                 break
             elif re.match(r"^[-+.\d]", line):
                 break
-        for text in (trigger, date):
-            if not text:
-                continue
-            try:
-                seconds = _PyCanASC._datetime_to_timestamp(text)
-            except ValueError:
-                continue
-            # python-can reads the date as this machine's local time; an ASC date is the
-            # logging PC's wall clock, zone not stated: kept as that wall clock (shown as
-            # if UTC; the channel map's [recording] timezone places it), the same on every
-            # machine
-            wall = datetime.datetime.fromtimestamp(seconds)
-            seconds = wall.replace(tzinfo=datetime.UTC).timestamp()
+        # the first trigger block's date, else the date line: the logging PC's wall clock,
+        # zone not stated; kept as that wall clock (shown as if UTC; ingest's time zone
+        # places it), the same on every machine
+        for number, text in dates:
+            wall = parse_asc_date(text)
+            if wall is None:
+                self._garbled(number, text.encode("utf-8"), "an ASC date that is not "
+                              f"understood (expected {EXPECTED}, English or German names)")
+                continue  # salvage: the next date, or times relative to the start
+            seconds = calendar.timegm(wall.timetuple())
             self.absolute = True
-            self.report.start_time_ns = round(seconds * 1000) * 1_000_000
+            self.report.start_time_ns = seconds * 10**9 + wall.microsecond * 1000
             break
         return base, relative
 
