@@ -43,6 +43,7 @@ if TYPE_CHECKING:  # pandas is imported when a table is asked for (0.3 s): not b
     import pandas as pd
 
     from pipelines.recordings.io.can.dbc import CanDecoder
+    from pipelines.recordings.io.can.j1939_read import J1939Info
 
 #: default longest interpolated gap, in median source intervals
 GAP_INTERVALS = 3.0
@@ -114,6 +115,9 @@ class IngestReport:
     start_time_utc: str | None
     unknown: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    #: J1939 layer (CAN): ``transport`` sessions and problems, ``dm1`` active faults (times
+    #: in s of the table), ``reference_torque_Nm`` per sender (EC1); empty when none
+    j1939: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -121,7 +125,8 @@ class IngestReport:
                 "rate_hz": self.rate_hz, "samples": self.samples,
                 "start_time_utc": self.start_time_utc,
                 "channels": [c.to_dict() for c in self.channels], "unknown": self.unknown,
-                "warnings": list(self.warnings)}
+                "warnings": list(self.warnings),
+                **({"j1939": self.j1939} if self.j1939 else {})}
 
     def summary(self) -> str:
         """A few readable lines."""
@@ -149,6 +154,10 @@ class IngestReport:
         if self.unknown:
             n = sum(self.unknown.values())
             lines.append(f"  {n:,} frames of {len(self.unknown)} id(s) not in the DBC")
+        if self.j1939:
+            from pipelines.recordings.io.can.j1939_read import j1939_summary
+
+            lines.extend(j1939_summary(self.j1939))
         lines.extend(f"  warning: {w}" for w in self.warnings)
         return "\n".join(lines)
 
@@ -213,39 +222,32 @@ def _wall_clock_shift(p: Path, kind: str, smap: SignalMap, rep: ReadReport,
 
 
 def _pgn_hints(dec: CanDecoder, names: list[str], series: dict[str, SignalSeries],
-               unk: Any) -> dict[str, str]:
-    """For a source of a 29-bit DBC message that matched fewer than two frames: the frames
-    on the bus that carry its J1939 PGN from other source addresses (a DBC written for the
-    generic SA 0xFE, without the J1939 attributes, matches no real sender's id)."""
-    from pipelines.recordings.io.can import j1939
+               frames: Any, info: Any) -> dict[str, str]:
+    """For each source with fewer than two samples: its DBC message and id (PGN), the frames
+    of the recording that carry that PGN by source address, and the fix
+    (:func:`pipelines.recordings.io.can.j1939_read.empty_source_hint`)."""
+    from pipelines.recordings.io.can.j1939_read import empty_source_hint
 
     hints: dict[str, str] = {}
-    ids = np.asarray(unk["arbitration_id"], dtype=np.int64) if len(unk) else np.zeros(0, int)
-    counts = np.asarray(unk["count"], dtype=np.int64) if len(unk) else np.zeros(0, int)
     for name in names:
         s = series.get(name)
-        msg = dec.message_id(name)
-        if msg is None or not msg[1] or ids.size == 0 or (s is not None and len(s) >= 2):
-            continue
-        frame_id = msg[0]
-        pgn = j1939.pgn_of_id(frame_id)
-        same = j1939.pgns(ids) == pgn
-        if not same.any():
-            continue
-        sas = sorted({int(a) for a in j1939.source_addresses(ids[same])})
-        hints[name] = (
-            f"; {int(counts[same].sum()):,} frame(s) on the bus carry its PGN {pgn} (0x{pgn:04X}) "
-            f"from source address(es) {', '.join(f'0x{a:02X}' for a in sas)}, but the DBC's "
-            f"id 0x{frame_id:08X} names SA "
-            f"0x{j1939.source_address_of_id(frame_id):02X}: mark the message J1939 in "
-            "the DBC (VFrameFormat J1939PG / ProtocolType J1939) to match it by PGN, and pick "
-            "a sender with source_address = ...")
+        if s is None or len(s) < 2:
+            hint = empty_source_hint(dec, name, frames, info)
+            if hint:
+                hints[name] = hint
     return hints
+
+
+def _j1939_messages(smap: SignalMap) -> frozenset[str]:
+    """DBC messages of channels that pick a J1939 sender (``source_address``): matched by
+    PGN whatever the DBC says."""
+    return frozenset(c.source.rpartition(".")[0].rpartition(":")[2]
+                     for c in smap.channels.values() if c.source_address is not None)
 
 
 def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
                   ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool,
-                             dict[str, str]]:
+                             dict[str, str], J1939Info | None]:
     names = smap.sources
     if kind == "can":
         from pipelines.recordings.io.can.dbc import CanDecoder
@@ -258,25 +260,27 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
         dbc: Any = dict(smap.dbc_per_bus) if smap.dbc_per_bus else list(smap.dbc)
         if smap.dbc_per_bus and smap.dbc:
             dbc = {**{b: list(v) for b, v in smap.dbc_per_bus.items()}, "*": list(smap.dbc)}
-        dec = CanDecoder(dbc)
-        series = dec.decode(frames, names)
+        from pipelines.recordings.io.can.j1939_read import decode_j1939
+
+        dec = CanDecoder(dbc, j1939=smap.j1939 or _j1939_messages(smap))
+        series, info = decode_j1939(dec, frames, names)
         unk = dec.unknown_counts(frames)
         unknown = {f"{b}:0x{int(i):X}": int(c) for b, i, c in
                    zip(unk["bus"], unk["arbitration_id"].tolist(), unk["count"].tolist(),
                        strict=True)}
         return series, rep, unknown, bool(frames.absolute), _pgn_hints(dec, names, series,
-                                                                       unk)
+                                                                       frames, info), info
     if kind == "mcap":
         from pipelines.recordings.io.mcap import read_mcap
 
         series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
         # MCAP log and publish times are ns since the Unix epoch by the format's convention
-        return series, rep, {}, True, {}
+        return series, rep, {}, True, {}, None
     from pipelines.recordings.io.table import read_table
 
     series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage,
                              time_unit=smap.time_unit)
-    return series, rep, {}, rep.start_time_ns is not None, {}
+    return series, rep, {}, rep.start_time_ns is not None, {}, None
 
 
 #: the most samples of one ingest's grid (per channel: 8 bytes of value and 1 of flag; 24
@@ -312,7 +316,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         raise RecordingError(f"{p}: no such file")
     smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
     kind = recording_kind(p)
-    series, rep, unknown, absolute, hints = _read_sources(p, kind, smap, salvage)
+    series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
     shift_ns = _wall_clock_shift(p, kind, smap, rep, warnings)
     prepared: list[_Prepared] = []
@@ -350,7 +354,15 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
             raise RecordingError(f"{p}: source {ch.source!r} (channel {ch.name!r}) has "
                                  f"{t.size} sample(s); at least two are needed"
                                  + hints.get(ch.source, ""))
-        factor = ch.si_factor(s.unit)
+        ref = None
+        if ch.is_percent(s.unit) and ch.quantity == "torque":  # J1939 percent torque
+            from pipelines.recordings.io.can.j1939_read import reference_torque_for
+
+            ref, note = reference_torque_for(ch, sas if ch.source_address is None
+                                             else [ch.source_address], j19, smap.source)
+            if note:
+                warnings.append(note)
+        factor = ch.si_factor(s.unit, reference_torque=ref)
         checks = next((c for tc, c in checked if tc is t), None)
         if checks is None:
             checks = check_times(t)
@@ -432,6 +444,11 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
              "start_time_ns": int(t_start)}
     report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
                           warnings)
+    if j19:
+        from pipelines.recordings.io.can.j1939_read import j1939_warnings
+
+        report.j1939 = j19.to_dict(t_start + shift_ns)
+        report.warnings.extend(j1939_warnings(report.j1939))
     return IngestResult(cols, attrs, report)
 
 

@@ -26,6 +26,12 @@ Example::
     unit = "rpm"
     ratio = 3.52                           # sensed speed / reference speed: ω_ref = ω/ratio
     source_address = 0                     # J1939: take one sender of the PGN
+    [channels.drive_torque]
+    source = "EEC1.ActualEngPercentTorque"
+    unit = "%"                             # percent of the engine's reference torque:
+    ratio = 3.52                           # from EC1 (SPN 544) in the record, or
+    # reference_torque = 2300.0            # given here, N·m at the engine
+    # j1939 = true                         # (top level) every 29-bit DBC message by PGN
 """
 
 from __future__ import annotations
@@ -45,8 +51,10 @@ from sim.errors import ConfigError
 CANONICAL = tuple(CHANNEL_QUANTITY)
 TIME_SOURCES = ("log_time", "publish_time", "header")
 _TOP_KEYS = {"dbc", "dbc_per_bus", "mcap", "table", "resample", "channels", "description",
-             "recording"}
-_CH_KEYS = {"source", "unit", "ratio", "scale", "source_address", "state"}
+             "recording", "j1939"}
+_CH_KEYS = {"source", "unit", "ratio", "scale", "source_address", "state", "reference_torque"}
+#: a torque given as a share of the engine's reference torque (J1939 EEC1 SPN 513)
+PERCENT_UNITS = ("%", "percent")
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,9 @@ class ChannelSpec:
         J1939 source address to keep (``None``: all; several senders are an error).
     state : bool
         Resample by hold (a state/enumeration) rather than linearly.
+    reference_torque : float or None
+        N·m at the engine: what 100 % of a torque in unit ``%`` is (J1939 EEC1 percent
+        torque); ``None``: the engine's EC1 (SPN 544) in the recording.
     """
 
     name: str
@@ -79,21 +90,37 @@ class ChannelSpec:
     scale: float = 1.0
     source_address: int | None = None
     state: bool = False
+    reference_torque: float | None = None
 
     @property
     def quantity(self) -> str:
         """"torque", "speed" or "angle"."""
         return CHANNEL_QUANTITY[self.name]
 
-    def si_factor(self, unit: str | None) -> float:
+    def is_percent(self, unit: str | None) -> bool:
+        """Whether the source (unit given, or the file's) is a percent torque."""
+        u = self.unit if self.unit is not None else unit
+        return bool(u) and str(u).strip().lower() in PERCENT_UNITS
+
+    def si_factor(self, unit: str | None, reference_torque: float | None = None) -> float:
         """Factor from the source unit (given, or the file's) to SI, including scale and
-        referral to the reference shaft."""
+        referral to the reference shaft; a percent torque needs ``reference_torque`` (N·m,
+        the engine's; the map's own wins)."""
         u = self.unit if self.unit is not None else unit
         if not u:
             raise ConfigError(f"the source {self.source!r} states no unit; give "
                               f"unit = ... for channel {self.name!r}",
                               field=f"channels.{self.name}.unit")
-        f = si_factor(u, self.quantity, where=f"channels.{self.name}.unit")
+        if self.is_percent(u) and self.quantity == "torque":
+            ref = self.reference_torque if self.reference_torque is not None \
+                else reference_torque
+            if ref is None:
+                raise ConfigError("unit '%' is a share of the engine's reference torque: "
+                                  "give reference_torque = ... (N·m) or record EC1",
+                                  field=f"channels.{self.name}.reference_torque")
+            f = ref / 100.0
+        else:
+            f = si_factor(u, self.quantity, where=f"channels.{self.name}.unit")
         refer = self.ratio if self.quantity == "torque" else 1.0 / self.ratio
         return f * self.scale * refer
 
@@ -117,6 +144,9 @@ class SignalMap:
     #: the IANA time zone of the logging PC's wall clock that BLF and ASC start times state
     #: (``[recording] timezone``; None: unknown, the wall clock shown as if UTC)
     timezone: str | None = None
+    #: match every 29-bit message of the DBC(s) by J1939 PGN (``j1939 = true``), as if the
+    #: DBC said ``ProtocolType "J1939"``
+    j1939: bool = False
 
     @property
     def sources(self) -> list[str]:
@@ -239,10 +269,20 @@ def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
         source_address=_source_address(spec.get("source_address"),
                                        where + ".source_address", source),
         state=_bool(spec.get("state", False), where + ".state", source),
+        reference_torque=(None if spec.get("reference_torque") is None else _num(
+            spec["reference_torque"], where + ".reference_torque", source, positive=True)),
     )
     if ch.scale == 0:
         raise ConfigError("scale must not be zero", field=where + ".scale", source=source)
-    if unit is not None:
+    if ch.reference_torque is not None and ch.quantity != "torque":
+        raise ConfigError("reference_torque belongs to a torque channel in unit '%'",
+                          field=where + ".reference_torque", source=source)
+    if unit is not None and ch.is_percent(unit):
+        if ch.quantity != "torque":
+            raise ConfigError(f"unit {unit!r} (percent of the engine's reference torque) is "
+                              f"for torque channels; {name} is a {ch.quantity}",
+                              field=f"{where}.unit", source=source)
+    elif unit is not None:
         try:
             si_factor(unit, ch.quantity, where=f"{where}.unit")
         except ConfigError as exc:
@@ -253,7 +293,7 @@ def _channel_spec(name: str, spec: Any, source: str) -> ChannelSpec:
 
 def _settings(data: dict[str, Any], source: str, base: Path | None
               ) -> tuple[tuple[str, ...], dict[str, tuple[str, ...]], str, str, float | None,
-                         float | None, str, str, str | None, str | None]:
+                         float | None, str, str, str | None, str | None, bool]:
     """The map's settings beside the channels: DBC lists, MCAP, table and resampling."""
     def paths(v: Any, where: str) -> tuple[str, ...]:
         items = [v] if isinstance(v, str) else v
@@ -308,7 +348,8 @@ def _settings(data: dict[str, Any], source: str, base: Path | None
                               "\"Europe/Berlin\" or \"UTC\"", field="recording.timezone",
                               source=source) from None
     return (dbc, per_bus, str(ts), str(tb.get("time_column", "time")), rate, gap, source,
-            str(interp), tu, None if tz is None else str(tz))
+            str(interp), tu, None if tz is None else str(tz),
+            _bool(data.get("j1939", False), "j1939", source))
 
 
 def load_signal_map(path: str | os.PathLike[str]) -> SignalMap:

@@ -189,5 +189,6 @@ def test_a_j1939_dbc_without_its_attributes_gets_a_hint(tmp_path: Path,
                  str(tmp_path / "o.parquet")]) == 2
     err = capsys.readouterr().err
     assert "'EEC1.EngSpeed' (channel 'speed_in') has 0 sample(s)" in err
-    assert "300 frame(s) on the bus carry its PGN 61444 (0xF004) from source address(es) 0x00"\
-        in err and "names SA 0xFE" in err and "J1939" in err
+    assert "id 0x0CF004FE (PGN 61444 = 0xF004, source address 0xFE)" in err
+    assert "300 frame(s) of PGN 61444, from source address 0x00 (300)" in err
+    assert "j1939 = true" in err and "source_address = 0x00" in err

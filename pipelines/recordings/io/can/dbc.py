@@ -37,11 +37,12 @@ The plan cache
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -334,7 +335,8 @@ def load_message_defs(source: DbcSource, strict: bool = True
     return defs, str(path)
 
 
-def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool) -> None:
+def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool,
+                 force_j1939: bool | frozenset[str] = False) -> None:
     by_id: dict[tuple[int, bool], str] = {}
     by_name: dict[str, _MessagePlan] = {}
     for src in sources:
@@ -352,8 +354,16 @@ def _build_scope(scope: _Scope, sources: Sequence[DbcSource], strict: bool) -> N
                     + (f" (bus {scope.name!r})" if scope.name else "")
                     + "; rename one or give each bus its own DBC")
             is_j = m.is_j1939
+            signals = m.signals
+            if ext and not is_j and (force_j1939 is True or (
+                    isinstance(force_j1939, frozenset) and m.name in force_j1939)):
+                is_j = True  # the map says J1939: match by PGN, J1939 ranges apply
+                signals = {k: dataclasses.replace(sp, range_rule=not sp.field.signed
+                                                  and not sp.field.is_float
+                                                  and j1939.has_range_rule(sp.field.length))
+                           for k, sp in signals.items()}
             plan = _MessagePlan(m.name, fid, ext, is_j, j1939.pgn_of_id(fid) if ext else -1,
-                                scope.name, label, m.signals)
+                                scope.name, label, signals)
             by_id[(fid, ext)] = m.name
             by_name[m.name] = plan
             scope.plans.append(plan)
@@ -440,6 +450,10 @@ class CanDecoder:
         :mod:`pipelines.recordings.io.can.j1939`).
     strict : bool
         cantools' strict DBC checks.
+    j1939 : bool or collection of str
+        Match 29-bit messages by J1939 PGN although the DBC does not mark them J1939 (no
+        ``VFrameFormat``/``ProtocolType``): True for every 29-bit message, or the names of
+        the messages (the channel map's ``j1939 = true`` / ``source_address``).
 
     Attributes
     ----------
@@ -447,8 +461,10 @@ class CanDecoder:
         The DBC files in use.
     """
 
-    def __init__(self, dbc: DbcSpec, *, j1939_ranges: bool = True, strict: bool = True):
+    def __init__(self, dbc: DbcSpec, *, j1939_ranges: bool = True, strict: bool = True,
+                 j1939: bool | Collection[str] = False):
         self.j1939_ranges = j1939_ranges
+        force = j1939 if isinstance(j1939, bool) else frozenset(j1939)
         self._scopes: list[_Scope] = []
         if isinstance(dbc, Mapping):
             if not dbc:
@@ -457,14 +473,14 @@ class CanDecoder:
                 bus = str(key)
                 srcs = _as_list(value)
                 scope = _Scope(bus, None if bus == DEFAULT_BUS else frozenset([bus]))
-                _build_scope(scope, srcs, strict)
+                _build_scope(scope, srcs, strict, force)
                 self._scopes.append(scope)
         else:
             srcs = _as_list(dbc)
             if not srcs:
                 raise DbcError("no DBC given")
             scope = _Scope(None, None)
-            _build_scope(scope, srcs, strict)
+            _build_scope(scope, srcs, strict, force)
             self._scopes.append(scope)
         self._listed = frozenset(s.name for s in self._scopes
                                  if s.name is not None and s.name != DEFAULT_BUS)
@@ -497,6 +513,15 @@ class CanDecoder:
         when the DBC has no such signal."""
         hit = self._index.get(self._alias.get(name, name))
         return None if hit is None else (int(hit[0].frame_id), bool(hit[0].is_extended))
+
+    def message_of(self, name: str) -> tuple[str, int, bool, bool] | None:
+        """(message name, frame id, 29-bit, matched by J1939 PGN) of the DBC message that
+        holds ``"Message.Signal"``, or None when the DBC has no such signal."""
+        hit = self._index.get(self._alias.get(name, name))
+        if hit is None:
+            return None
+        p = hit[0]
+        return p.prefix + p.name, int(p.frame_id), bool(p.is_extended), bool(p.is_j1939)
 
     def _resolve(self, names: Sequence[str] | None) -> dict[int, tuple[_MessagePlan, list[str]]]:
         plans: dict[int, tuple[_MessagePlan, list[str]]] = {}
