@@ -13,7 +13,7 @@ test then asserts that python-can does deviate there, so a note never outlives t
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import can
@@ -162,18 +162,20 @@ def read_python_can(reader: Iterable[can.Message]) -> list[can.Message]:
 
 
 def assert_python_can(table: FrameTable, messages: list[can.Message], *,
-                      deviations: Iterable[str] = (), channel: bool = True,
+                      deviations: Iterable[str] = (),
+                      channel: Callable[[object], str] | None = str,
                       error_ids: bool = True) -> None:
     """The table agrees with python-can's messages frame by frame.
 
     Compared: relative times (to 1 µs), ids, the extended/remote/error/FD/BRS/ESI flags, the
     payload bytes and the payload length (python-can's ``len(data)``; for a remote frame its
-    ``dlc``, at most 8), python-can's ``dlc`` (unless a deviation) and the 0-based channel
-    number (``error_ids`` False: the format stores no id for an error frame, and python-can's
-    error frames get its default "extended id 0": not compared). ``deviations`` names the fields
-    python-can reads against the specification in this file (``"is_fd"``, ``"is_brs"``,
-    ...); for those the test asserts the specification instead, and that python-can does
-    differ somewhere (so the note is true).
+    ``dlc``, at most 8), python-can's ``dlc`` and the channel name (``channel`` maps
+    python-can's channel to ours; None: not compared). ``error_ids`` False: the format
+    stores no id for an error frame, and python-can gives it its default "extended id 0":
+    not compared. ``deviations`` names the fields python-can reads against the
+    specification in this file (``"is_fd"``, ``"is_brs"``, ``"dlc"``...); for those the test
+    asserts the specification instead, and here that python-can does differ somewhere (so
+    the note stays true).
     """
     assert len(table) == len(messages), (len(table), len(messages))
     dev = set(deviations)
@@ -205,5 +207,5 @@ def assert_python_can(table: FrameTable, messages: list[can.Message], *,
         if "data" not in dev and not m.is_remote_frame:
             got = bytes(table.data[k])
             assert got[:len(m.data)] == bytes(m.data) and not any(got[len(m.data):]), k
-        if channel and not err[k]:
-            assert table.channels[table.channel[k]] == str(m.channel), (k, m.channel)
+        if channel is not None and not err[k]:
+            assert table.channels[table.channel[k]] == channel(m.channel), (k, m.channel)

@@ -1,18 +1,26 @@
-"""PEAK ``.trc`` logs (versions 1.0, 1.1, 1.3, 2.0, 2.1), compiled line scanner.
+"""PEAK ``.trc`` logs (versions 1.0, 1.1, 1.2, 1.3, 2.0, 2.1), compiled line scanner.
 
-python-can's ``TRCReader`` is the model: the header (``;$FILEVERSION``, ``;$STARTTIME`` in days
-since 1899-12-30 UTC, ``;$COLUMNS``) selects the layout; ``;`` lines are comments. Frame lines::
+PEAK's "TRC file format" specification is the model: the header (``;$FILEVERSION``,
+``;$STARTTIME`` in days since 1899-12-30, ``;$COLUMNS``) selects the layout; ``;`` lines are
+comments. Frame lines::
 
-    v1.0    1)      1841.0  0001  8  00 01 02 03 04 05 06 07     (id FFFFFFFF: bus info)
-    v1.1    1)      1841.0  Rx  0001  8  00 01 ...               (other types: skipped)
-    v1.3    1)      1841.0  1  Rx  0001  -  8  00 01 ...
+    v1.0    1)      1841  0001  8  00 01 02 03 04 05 06 07       (id FFFFFFFF: bus info)
+            2)      1842  0008  4  ERROR 00 19 08 08             (an error frame)
+    v1.1    1)      1841.0  Rx  0001  8  00 01 ...               (Warng: skipped, Error: error)
+    v1.2    1)      1841.000  1  Rx  0001  8  00 01 ...          (bus column)
+    v1.3    1)      1841.000 1  Rx  0001  -  8  00 01 ...        (and a reserved column)
     v2.x    1      1841.000 DT  1 0001     Rx -  8    00 01 ...  (columns from ;$COLUMNS)
 
-Offsets are in ms. In 2.x, types DT, FD, FB, FE, BI (FD) and RR (remote) are frames; events
-(ER, EV, ST...) are skipped. An id of more than 4 hex digits is 29-bit. Bus numbers are 1-based;
-unlike python-can (which returns the 1-based number) they are named by the 0-based number, as
-for BLF and ASC. ``dlc`` is the number of bytes (python-can returns the DLC code of 2.x FD
-frames). A line whose number of data bytes does not match its length is garbled.
+Offsets are in ms. In 2.x, DT (data), RR (remote request), FD, FB (FD with BRS), FE (FD with
+ESI) and BI (FD with BRS and ESI) are frames, ER an error frame; ST, EC and EV lines are no
+frames and are skipped. python-can reads FE as BRS+ESI and BI as ESI only, skips error lines
+(its 1.0 reader raises on them) and reads 1.2 files as 1.0. Error frames have id 0 and no
+payload (the bytes after them describe the error). An id of more than 4 hex digits is 29-bit.
+A classic frame's DLC code 9-15 (the 1.x length, the 2.1 ``L`` column of a DT line) means 8
+data bytes. Bus numbers are 1-based; unlike python-can (which returns the 1-based number) they
+are named by the 0-based number, as for BLF and ASC. ``dlc`` is the number of bytes
+(python-can returns the DLC code of 2.x FD frames). A line whose number of data bytes does not
+match its length is garbled.
 """
 
 from __future__ import annotations
@@ -27,9 +35,22 @@ from pipelines.recordings.io.frames import FrameTable
 
 from . import _scan
 from ._base import ScanOutputs, TextLogReader
-from ._scan import F_EXT, F_FD, F_REMOTE, HEXVAL, parse_hex, parse_num, skip_ws, tok_end
+from ._scan import (
+    F_BRS,
+    F_ERROR,
+    F_ESI,
+    F_EXT,
+    F_FD,
+    F_REMOTE,
+    HEXVAL,
+    parse_hex,
+    parse_num,
+    skip_ws,
+    tok_end,
+)
 
 MAXTOK = 80
+KW_ERROR = np.frombuffer(b"error", np.uint8).copy()
 #: Column order of the ``cols`` array given to the scanner.
 COLS = "NOTBIdLlD"
 
@@ -49,6 +70,15 @@ def _bytes(b: np.ndarray, ts_: np.ndarray, te_: np.ndarray, k0: int, nt: int, co
         if hi < 0 or lo < 0:
             return False
         data[row, k] = hi * 16 + lo
+    return True
+
+
+@njit(cache=True)
+def _is_word(b: np.ndarray, s: int, kw: np.ndarray) -> bool:
+    """The bytes from ``s`` are the lower-case word ``kw`` in any case."""
+    for k in range(kw.size):
+        if _scan.lower(b[s + k]) != kw[k]:
+            return False
     return True
 
 
@@ -81,18 +111,27 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
             return -1
         k = 2
         bus = 1
-        if version == 13:
+        if version >= 12:  # 1.2 and 1.3: the bus
             if nt < 4:
                 return -1
             bus, ok = _scan.parse_dec(b, ts_[2], te_[2])
             if not ok:
                 return -1
             k = 3
+        fl = 0
         if version >= 11:
             d = ts_[k]
-            if te_[k] - d != 2 or not ((b[d] == 82 and b[d + 1] == 120)
-                                       or (b[d] == 84 and b[d + 1] == 120)):
-                return 0  # not Rx/Tx: an event or warning line
+            w = te_[k] - d
+            if w == 5 and _is_word(b, d, KW_ERROR):  # an error frame
+                ts[row] = t
+                chan[row] = bus
+                ident[row] = 0
+                flags[row] = F_ERROR
+                dlc[row] = 0
+                return 1
+            if w != 2 or not ((b[d] == 82 and b[d + 1] == 120)
+                              or (b[d] == 84 and b[d + 1] == 120)):
+                return 0  # not Rx/Tx: a warning ("Warng ... BUSLIGHT") or another event
             k += 1
         if nt <= k + 1:
             return -1
@@ -108,18 +147,22 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
         if nt <= k:
             return -1
         n, ok = _scan.parse_dec(b, ts_[k], te_[k])
-        if not ok or n > 8:
+        if not ok or n > 15:
             return -1
+        n = min(n, 8)  # a classic DLC code 9-15: 8 data bytes
         k += 1
         fl = F_EXT if ext else 0
-        if nt == k + 1 and te_[k] - ts_[k] == 3 and b[ts_[k]] == 82 and b[ts_[k] + 1] == 84:
+        if version == 10 and nt > k and te_[k] - ts_[k] == 5 and _is_word(b, ts_[k], KW_ERROR):
+            fl = F_ERROR  # 1.0: "<id> <dlc> ERROR <error bytes>"
+            cid = 0
+            n = 0
+        elif nt == k + 1 and te_[k] - ts_[k] == 3 and b[ts_[k]] == 82 and b[ts_[k] + 1] == 84:
             fl |= F_REMOTE  # RTR
         elif not _bytes(b, ts_, te_, k, nt, n, data, row):
             return -1
     else:
         iN, iO, iT, iB, iI, idr, iL, il, iD = cols  # noqa: F841
-        last = max(iO, iT, iB, iI, iL, il)
-        if nt <= last:
+        if nt <= max(iO, iT):
             return -1
         t, ok = parse_num(b, ts_[iO], te_[iO], 6)
         if not ok:
@@ -129,23 +172,42 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
             return -1
         c0 = b[p]
         c1 = b[p + 1]
+        bus = 1
+        bus_ok = iB < 0
+        if iB >= 0 and nt > iB:
+            bus, bus_ok = _scan.parse_dec(b, ts_[iB], te_[iB])
+            if not bus_ok:
+                bus = 1  # an error frame of every bus ("-")
+        # types (PEAK's TRC spec): DT data, RR remote request, FD CAN FD, FB FD with BRS,
+        # FE FD with ESI, BI FD with BRS and ESI, ER error frame; ST, EC, EV are no frames
         if c0 == 68 and c1 == 84:  # DT
             fl = 0
         elif c0 == 82 and c1 == 82:  # RR
             fl = F_REMOTE
-        elif c0 == 70 and (c1 == 68 or c1 == 66 or c1 == 69):  # FD FB FE
+        elif c0 == 70 and c1 == 68:  # FD
             fl = F_FD
+        elif c0 == 70 and c1 == 66:  # FB
+            fl = F_FD | F_BRS
+        elif c0 == 70 and c1 == 69:  # FE
+            fl = F_FD | F_ESI
         elif c0 == 66 and c1 == 73:  # BI
-            fl = F_FD
+            fl = F_FD | F_BRS | F_ESI
+        elif c0 == 69 and c1 == 82:  # ER: the columns after the type describe the error
+            ts[row] = t
+            chan[row] = bus
+            ident[row] = 0
+            flags[row] = F_ERROR
+            dlc[row] = 0
+            return 1
         elif 65 <= c0 <= 90 and 65 <= c1 <= 90:
-            return 0  # ER, EV, ST ...: not a frame
+            return 0  # ST, EC, EV ...: not a frame
         else:
             return -1
-        bus = 1
-        if iB >= 0:
-            bus, ok = _scan.parse_dec(b, ts_[iB], te_[iB])
-            if not ok:
-                return -1
+        last = max(iO, iT, iB, iI, iL, il)
+        if nt <= last:
+            return -1
+        if not bus_ok:
+            return -1
         cid, ok = parse_hex(b, ts_[iI], te_[iI])
         if not ok:
             return -1
@@ -156,7 +218,7 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
         else:
             n, ok = _scan.parse_dec(b, ts_[iL], te_[iL])
             if ok and n <= 15:
-                n = _scan.DLC2LEN[n]
+                n = _scan.DLC2LEN[n] if fl & F_FD else min(n, 8)
         if not ok or n > 64:
             return -1
         if not (fl & F_REMOTE) and n:
@@ -225,11 +287,13 @@ class TRCReader(TextLogReader):
                 if not line.startswith(";"):
                     break
                 key, _, value = line.partition("=")
+                value = value.strip().rstrip(";").strip()  # PEAK's 1.2 example ends in ";"
                 if key == ";$FILEVERSION":
-                    version = {"1.1": 11, "1.3": 13, "2.0": 20, "2.1": 20}.get(value.strip(), 10)
+                    version = {"1.1": 11, "1.2": 12, "1.3": 13, "2.0": 20, "2.1": 20}.get(
+                        value, 10)
                 elif key == ";$STARTTIME":
                     try:
-                        days = Decimal(value.strip())
+                        days = Decimal(value)
                     except ArithmeticError:
                         continue
                     epoch_days = Decimal(25569)  # 1899-12-30 .. 1970-01-01
@@ -238,7 +302,7 @@ class TRCReader(TextLogReader):
                         self.absolute = True
                         self.report.start_time_ns = ns
                 elif key == ";$COLUMNS":
-                    names = value.strip().split(",")
+                    names = [c.strip() for c in value.split(",")]
                     for k, c in enumerate(COLS):
                         if c in names:
                             cols[k] = names.index(c)
