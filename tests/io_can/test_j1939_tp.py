@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from cantools.database.can import Database
 
+from pipelines.cli.main import main
 from pipelines.recordings.io.can import j1939_tp
 from pipelines.recordings.io.can.dbc import CanDecoder
 from pipelines.recordings.io.can.registry import read_frames
@@ -314,7 +315,7 @@ BO_ 2566841342 EC1: 39 N
  SG_ EngSpeedAtIdlePoint1 : 0|16@1+ (0.125,0) [0|8031.875] "rpm" N
  SG_ EngReferenceTorque : 152|16@1+ (1,0) [0|64255] "Nm" N
  SG_ EngMomentaryOverspeedEnable : 304|2@1+ (1,0) [0|3] "" N
-BO_ 2365473534 EEC1: 8 N
+BO_ 2364540158 EEC1: 8 N
  SG_ ActualEngPercentTorque : 16|8@1+ (1,-125) [-125|125] "%" N
  SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" N
 BA_DEF_ "ProtocolType" STRING ;
@@ -349,3 +350,207 @@ def test_reassembled_ec1_decodes_through_the_dbc_like_cantools(tmp_path: Path) -
     # the raw frames alone hold no EC1 (it is never a single frame)
     assert len(CanDecoder(dbc).decode(frames, ["EC1.EngReferenceTorque"])[
         "EC1.EngReferenceTorque"]) == 0
+
+
+# --------------------------------------------------------------------------- DM1, EC1, ingest
+
+
+def dm1_payload(lamps: int, dtcs: list[tuple[int, int, int, int]]) -> bytes:
+    """Lamp byte, flash byte 0xFF, then (SPN, FMI, CM, OC) per DTC; one DTC is a single
+    frame padded with 0xFF, none is SPN 0 / FMI 0."""
+    b = bytearray([lamps, 0xFF])
+    for spn, fmi, cm_bit, oc in dtcs or [(0, 0, 0, 0)]:
+        b += bytes([spn & 0xFF, (spn >> 8) & 0xFF, ((spn >> 11) & 0xE0) | fmi,
+                    (cm_bit << 7) | oc])
+    return bytes(b) + b"\xff" * (8 - len(b)) if len(b) < 8 else bytes(b)
+
+
+def dm1_reference(messages: list[can.Message]) -> dict[tuple[int, int, int], dict[str, object]]:
+    """Plain Python: every DM1 (single frames and the reference's reassembly), per DTC:
+    first/last time, number of messages, last OC, MIL and amber of the last message."""
+    singles = [(m.timestamp, m.arbitration_id & 0xFF, bytes(m.data)) for m in messages
+               if m.is_extended_id and (m.arbitration_id >> 8) & 0x3FFFF == DM1]
+    multi, _ = reference(messages)
+    allm = sorted(singles + [(t, sa, d) for t, sa, pgn, d in multi if pgn == DM1])
+    out: dict[tuple[int, int, int], dict[str, object]] = {}
+    for t, sa, d in allm:
+        for k in range((len(d) - 2) // 4):
+            b2, b3, b4, b5 = d[2 + 4 * k:6 + 4 * k]
+            spn, fmi = b2 | b3 << 8 | (b4 & 0xE0) << 11, b4 & 0x1F
+            if (spn == 0 and fmi == 0) or (b2, b3, b4, b5) == (255, 255, 255, 255):
+                continue
+            e = out.setdefault((sa, spn, fmi), {"first": t, "n": 0})
+            e.update(last=t, oc=b5 & 0x7F, cm=b5 >> 7, n=int(e["n"]) + 1,  # type: ignore[call-overload]
+                     mil=("off", "on")[(d[0] >> 6) & 3] if (d[0] >> 6) & 3 < 2 else "?",
+                     amber=("off", "on")[(d[0] >> 2) & 3] if (d[0] >> 2) & 3 < 2 else "?")
+    return out
+
+
+def engine_log(tmp_path: Path, *, ec1: bool = True, sa: int = 0x00) -> tuple[Path, np.ndarray]:
+    """10 s of EEC1 at 100 Hz from ``sa`` (percent torque 40 ± 20 %), EC1 by BAM twice,
+    DM1: one DTC in single frames, two by BAM from 4 s, cleared from 8 s."""
+    k = np.arange(1000)
+    pct = np.round(40 + 20 * np.sin(2 * np.pi * 0.5 * k / 100)).astype(int)
+    ms = [msg(i / 100, ext(0xF004, sa, prio=3), bytes([0xF0, 0x7D, p + 125, *int(
+        1900 / 0.125).to_bytes(2, "little"), sa, 0xFF, 0xFF])) for i, p in zip(k, pct)]
+    if ec1:
+        ms += bam(0.503, sa, EC1, ec1_payload(2300)) + bam(5.503, sa, EC1, ec1_payload(2300))
+    for i in range(10):
+        t = i + 0.25
+        if i < 4:
+            ms.append(msg(t, ext(DM1, sa, prio=6), dm1_payload(0b00_00_01_00,
+                                                               [(110, 0, 0, 3)])))
+        elif i < 8:
+            ms += bam(t, sa, DM1, dm1_payload(0b01_00_01_00, [(110, 0, 0, 3 + (i > 5)),
+                                                              (520_000, 31, 0, 1)]))
+        else:
+            ms.append(msg(t, ext(DM1, sa, prio=6), dm1_payload(0, [])))
+    return write(tmp_path / "engine.blf", ms), pct
+
+
+MAP = """dbc = ["{dbc}"]
+{extra}
+[resample]
+rate_hz = 100.0
+[channels.drive_torque]
+source = "EEC1.ActualEngPercentTorque"
+unit = "%"
+ratio = 3.52
+{channel}
+"""
+
+
+def write_map(tmp_path: Path, dbc_text: str = TP_DBC, extra: str = "", channel: str = ""
+              ) -> Path:
+    dbc = tmp_path / "j.dbc"
+    dbc.write_text(dbc_text)
+    m = tmp_path / "m.toml"
+    m.write_text(MAP.format(dbc=dbc, extra=extra, channel=channel), encoding="utf-8")
+    return m
+
+
+def test_ingest_drive_torque_from_percent_and_ec1(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """`ptoid ingest` of EEC1 + EC1: drive torque in N·m at the p.t.o. = % / 100 × 2300 N·m
+    × 3.52; the report lists EC1's reference and the DM1 faults as the per-frame reference
+    reads them."""
+    rec, pct = engine_log(tmp_path)
+    m = write_map(tmp_path)
+    out = tmp_path / "o.parquet"
+    assert main(["ingest", str(rec), "--signals", str(m), "--out", str(out)]) == 0
+    import pandas as pd
+
+    df = pd.read_parquet(out)
+    # the grid is the samples' nominal times; the log keeps them to ~1 µs, and a 1 µs shift
+    # on the steepest 10 ms step (1 % = 81 N·m) moves a value by 0.008 N·m
+    np.testing.assert_allclose(df["drive_torque"].to_numpy(), pct / 100 * 2300 * 3.52,
+                               rtol=0, atol=0.01)
+    rep = json.loads((tmp_path / "o.report.json").read_text())
+    j = rep["j1939"]
+    assert j["reference_torque_Nm"] == {"0x00": [2300.0]}
+    assert j["transport"]["sessions"] == 6 and j["transport"]["problem_count"] == 0
+    want = dm1_reference(list(can.LogReader(str(rec))))
+    got = {(f["source_address"], f["spn"], f["fmi"]): f for f in j["dm1"]}
+    assert set(got) == set(want) == {(0, 110, 0), (0, 520_000, 31)}
+    t0 = 0.0  # the table starts at the first EEC1, the recording's first frame
+    for key, w in want.items():
+        g = got[key]
+        assert g["first_s"] == pytest.approx(float(w["first"]) - T0 - t0, abs=1e-6)  # type: ignore[arg-type]
+        assert g["last_s"] == pytest.approx(float(w["last"]) - T0 - t0, abs=1e-6)  # type: ignore[arg-type]
+        assert (g["messages"], g["occurrence_count"], g["conversion_method"]) == (
+            w["n"], w["oc"], w["cm"])
+        assert (g["lamp_mil"], g["lamp_amber_warning"]) == (w["mil"], w["amber"])
+        assert g["active_at_end"] is False  # cleared by the last DM1
+    assert got[(0, 110, 0)]["max_occurrence_count"] == 4
+    text = capsys.readouterr().out
+    assert "DM1 from 0x00: SPN 110 FMI 0, OC 4" in text and "6 session(s) (6 BAM" in text
+
+
+def test_reference_torque_from_the_map_or_a_one_line_error(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rec, pct = engine_log(tmp_path, ec1=False)
+    m = write_map(tmp_path)
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert "channels.drive_torque.reference_torque" in err
+    assert "no EC1 (PGN 65251, SPN 544) from source address 0x00" in err
+    m = write_map(tmp_path, channel="reference_torque = 2000.0")
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 0
+    import pandas as pd
+
+    np.testing.assert_allclose(pd.read_parquet(tmp_path / "o.parquet")["drive_torque"],
+                               pct / 100 * 2000 * 3.52, rtol=0, atol=0.01)  # as above
+    # the map's value wins over the record's, with a warning
+    rec, _ = engine_log(tmp_path)
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 0
+    assert "the map's reference_torque = 2000 N·m is used; the recording's EC1 states 2300" \
+        in capsys.readouterr().out
+
+
+BARE_DBC = TP_DBC.replace('BA_DEF_ "ProtocolType" STRING ;\nBA_ "ProtocolType" "J1939";\n', "")
+
+
+def test_bare_j1939_dbc_gets_the_diagnostic_and_j1939_true_decodes(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 12 item 3: EEC1 with SA 0xFE in a DBC without VFrameFormat/ProtocolType, a record
+    from SA 0x00: the error names the id, the PGN, the senders and the fix; `j1939 = true`
+    (or the channel's source_address) decodes it."""
+    assert "ProtocolType" not in BARE_DBC
+    rec, pct = engine_log(tmp_path)
+    m = write_map(tmp_path, BARE_DBC)
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert "'EEC1.ActualEngPercentTorque' (channel 'drive_torque') has 0 sample(s)" in err
+    assert "29-bit id 0x0CF004FE (PGN 61444 = 0xF004, source address 0xFE)" in err
+    assert "1,000 frame(s) of PGN 61444, from source address 0x00 (1,000)" in err
+    assert "j1939 = true" in err and "source_address = 0x00" in err
+    import pandas as pd
+
+    for extra, channel in (("j1939 = true", ""), ("", "source_address = 0")):
+        m = write_map(tmp_path, BARE_DBC, extra=extra, channel=channel)
+        assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                     str(tmp_path / "o.parquet")]) == 0, (extra, channel)
+        np.testing.assert_allclose(pd.read_parquet(tmp_path / "o.parquet")["drive_torque"],
+                                   pct / 100 * 2300 * 3.52, rtol=0, atol=0.01)  # as above
+    capsys.readouterr()
+
+
+def test_a_lost_ec1_is_named_in_the_error(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """EC1 mapped directly whose only BAM lost a packet: the error says the TP message of
+    that PGN was lost, and why."""
+    ms = bam(0.0, 0x00, EC1, ec1_payload(2300), drop=(3,)) + [
+        msg(0.01 * i, ext(0xF004, 0, prio=3), bytes(8)) for i in range(50)]
+    rec = write(tmp_path / "lost.blf", ms)
+    dbc = tmp_path / "j.dbc"
+    dbc.write_text(TP_DBC)
+    m = tmp_path / "m.toml"
+    m.write_text(f'dbc = ["{dbc}"]\n[channels.torque]\nsource = "EC1.EngReferenceTorque"\n'
+                 'unit = "N·m"\n', encoding="utf-8")
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "1 transport-protocol message(s) of PGN 65251 were lost" in err
+    assert "5 of 6 packets (missing 3): not delivered" in err
+
+
+def test_single_frame_dm1_without_tp(tmp_path: Path) -> None:
+    """DM1 parse on its own: CM = 1 kept, padding and the no-fault slot dropped."""
+    from pipelines.recordings.io.can.j1939_dm1 import active_faults
+
+    ms = [msg(0.0, ext(DM1, 0x17, prio=6), dm1_payload(0b11_10_01_00, [(524_287 - 1, 5, 1,
+                                                                         126)])),
+          msg(1.0, ext(DM1, 0x17, prio=6), dm1_payload(0b00_00_00_01, []))]
+    frames, _ = read_frames(write(tmp_path / "dm1.blf", ms))
+    (f,) = active_faults([frames])
+    assert (f.source_address, f.spn, f.fmi, f.conversion_method, f.occurrence_count) == (
+        0x17, 524_286, 5, 1, 126)
+    assert f.lamps == {"mil": "not available", "red_stop": "reserved",
+                       "amber_warning": "on", "protect": "off"}
+    assert not f.active_at_end and f.messages == 1

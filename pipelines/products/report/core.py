@@ -34,6 +34,7 @@ from pipelines.analyse import DEFAULT_M
 from pipelines.jsonable import jsonable
 from pipelines.plots import report as G
 from pipelines.products.report import analysis as A
+from pipelines.products.report import diagnostics as D
 from pipelines.products.report import html as H
 from pipelines.products.report import io as W
 from pipelines.products.report import readable as R
@@ -567,6 +568,7 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     chrows = [[c.channel, c.source, c.unit, c.times.get("samples"),
                f"{100 * c.valid_share:.1f} %"] for c in ir.channels]
     body = H.table(["channel", "source", "unit", "samples", "valid"], chrows)
+    body += D.j1939_html(ir.j1939)
     if res.notes:
         body += ('<h3>Warnings and notes</h3><ul class="warn">'
                  + "".join(f"<li>{H.esc(H.tidy(n))}</li>" for n in res.notes) + "</ul>")
