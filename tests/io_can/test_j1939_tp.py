@@ -391,8 +391,10 @@ def engine_log(tmp_path: Path, *, ec1: bool = True, sa: int = 0x00) -> tuple[Pat
     DM1: one DTC in single frames, two by BAM from 4 s, cleared from 8 s."""
     k = np.arange(1000)
     pct = np.round(40 + 20 * np.sin(2 * np.pi * 0.5 * k / 100)).astype(int)
-    ms = [msg(i / 100, ext(0xF004, sa, prio=3), bytes([0xF0, 0x7D, p + 125, *int(
-        1900 / 0.125).to_bytes(2, "little"), sa, 0xFF, 0xFF])) for i, p in zip(k, pct)]
+    speed = int(1900 / 0.125).to_bytes(2, "little")
+    ms = [msg(i / 100, ext(0xF004, sa, prio=3), bytes([0xF0, 0x7D, p + 125, *speed, sa, 0xFF,
+                                                       0xFF]))
+          for i, p in zip(k.tolist(), pct.tolist(), strict=True)]
     if ec1:
         ms += bam(0.503, sa, EC1, ec1_payload(2300)) + bam(5.503, sa, EC1, ec1_payload(2300))
     for i in range(10):
@@ -554,3 +556,28 @@ def test_single_frame_dm1_without_tp(tmp_path: Path) -> None:
     assert f.lamps == {"mil": "not available", "red_stop": "reserved",
                        "amber_warning": "on", "protect": "off"}
     assert not f.active_at_end and f.messages == 1
+
+
+def test_html_report_shows_the_dm1_faults(tmp_path: Path) -> None:
+    """`ptoid report` of a synthetic rig recording with DM1 added: the Ingest section lists
+    the faults (sender, SPN, FMI, OC, lamps) and the TP sessions."""
+    from pipelines.products.report import make_report
+
+    data = Path(__file__).resolve().parents[2] / "data" / "synthetic"
+    base = list(can.BLFReader(str(data / "linear.blf")))
+    t0 = base[0].timestamp - T0
+    extra = bam(t0 + 1.0, 0x00, DM1, dm1_payload(0b01_00_01_00, [(110, 0, 0, 3),
+                                                                  (190, 2, 0, 7)]))
+    rec = write(tmp_path / "rig.blf", base + extra)
+    smap = tmp_path / "rig.blf.signals.toml"
+    smap.write_text((data / "linear.blf.signals.toml").read_text().replace(
+        "../dbc/", str(data.parent / "dbc") + "/"))
+    res = make_report(rec, smap, tmp_path / "r", driveline=data / "configs" / "linear.toml",
+                      model="linear")
+    page = (tmp_path / "r" / "report.html").read_text()
+    assert "J1939 DM1 active fault codes" in page
+    row = ('<td>0x00</td><td class="num">190</td><td class="num">2</td>'
+           '<td class="num">7</td><td class="num">0</td>')
+    assert row in page and "<td>MIL, amber warning</td>" in page
+    assert "1 session(s) (1 BAM, 0 RTS/CTS), 1 message(s) reassembled" in page
+    assert [f["spn"] for f in res.ingest.j1939["dm1"]] == [110, 190]
