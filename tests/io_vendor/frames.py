@@ -170,12 +170,12 @@ def assert_python_can(table: FrameTable, messages: list[can.Message], *,
     Compared: relative times (to 1 µs), ids, the extended/remote/error/FD/BRS/ESI flags, the
     payload bytes and the payload length (python-can's ``len(data)``; for a remote frame its
     ``dlc``, at most 8), python-can's ``dlc`` and the channel name (``channel`` maps
-    python-can's channel to ours; None: not compared). ``error_ids`` False: the format
-    stores no id for an error frame, and python-can gives it its default "extended id 0":
-    not compared. ``deviations`` names the fields python-can reads against the
-    specification in this file (``"is_fd"``, ``"is_brs"``, ``"dlc"``...); for those the test
-    asserts the specification instead, and here that python-can does differ somewhere (so
-    the note stays true).
+    python-can's channel to ours; None: not compared). ``error_ids`` False: python-can's
+    error frames carry no id or data (the format stores none, or python-can drops them):
+    their ids, lengths and payloads are not compared. ``deviations`` names the fields
+    python-can reads against the specification in this file (``"is_fd"``, ``"is_brs"``,
+    ``"dlc"``...); for those the test asserts the specification instead, and here that
+    python-can does differ somewhere (so the note stays true).
     """
     assert len(table) == len(messages), (len(table), len(messages))
     dev = set(deviations)
@@ -197,14 +197,17 @@ def assert_python_can(table: FrameTable, messages: list[can.Message], *,
         np.testing.assert_array_equal(ours, theirs, err_msg=name)
     lengths = np.array([min(m.dlc, 8) if m.is_remote_frame else len(m.data)
                         for m in messages])
-    np.testing.assert_array_equal(table.dlc, lengths, err_msg="payload length")
     pc_dlc = np.array([min(m.dlc, 8) if m.is_remote_frame else m.dlc for m in messages])
+    ours_dlc = table.dlc
+    if not error_ids:
+        ours_dlc, lengths, pc_dlc = ours_dlc[~err], lengths[~err], pc_dlc[~err]
+    np.testing.assert_array_equal(ours_dlc, lengths, err_msg="payload length")
     if "dlc" in dev:  # python-can's dlc is not the payload length somewhere
-        assert np.any(table.dlc != pc_dlc), "python-can no longer deviates in dlc"
+        assert np.any(ours_dlc != pc_dlc), "python-can no longer deviates in dlc"
     else:
-        np.testing.assert_array_equal(table.dlc, pc_dlc, err_msg="dlc")
+        np.testing.assert_array_equal(ours_dlc, pc_dlc, err_msg="dlc")
     for k, m in enumerate(messages):
-        if "data" not in dev and not m.is_remote_frame:
+        if "data" not in dev and not m.is_remote_frame and (error_ids or not err[k]):
             got = bytes(table.data[k])
             assert got[:len(m.data)] == bytes(m.data) and not any(got[len(m.data):]), k
         if channel is not None and not err[k]:

@@ -5,7 +5,11 @@ Line grammar::
     (1700000000.123456) can0 123#DEADBEEF R        classic, 3 hex digits: 11-bit id
     (1700000000.123456) can0 0CF00400#0102 T       more than 3 digits: 29-bit id
     (1700000000.123456) can1 123##3DEADBEEF...     CAN FD, one hex digit of FD flags
-    (1700000000.123456) can0 123#R8                remote frame (optional decimal dlc)
+                                                   (1 BRS, 2 ESI, 4 FDF)
+    (1700000000.123456) can0 123#0011223344556677_C  classic, DLC code 12 (can-utils'
+                                                   len8_dlc: 8 data bytes)
+    (1700000000.123456) can0 123#R8                remote frame (optional decimal dlc;
+                                                   ``R8_C`` with a DLC code 9-15)
     (1700000000.123456) can0 20000080#0000...      error frame (CAN_ERR_FLAG in the id)
 
 The trailing ``R``/``T`` (direction) is optional. Channel names stay as written (``can0``).
@@ -27,7 +31,19 @@ from pipelines.recordings.io.frames import FrameTable
 
 from . import _scan
 from ._base import ScanOutputs, TextLogReader
-from ._scan import F_ERROR, F_EXT, F_FD, F_REMOTE, HEXVAL, fnv, parse_hex, parse_num, skip_ws
+from ._scan import (
+    F_BRS,
+    F_ERROR,
+    F_ESI,
+    F_EXT,
+    F_FD,
+    F_REMOTE,
+    HEXVAL,
+    fnv,
+    parse_hex,
+    parse_num,
+    skip_ws,
+)
 
 #: Timestamps from this time on (1990-01-01, ns) are taken as Unix time (as python-can's BLF
 #: writer decides).
@@ -68,11 +84,25 @@ def _parse_line(b: np.ndarray, s: int, e: int, row: int, ts: np.ndarray, chan: n
         fl |= F_ERROR
     ident[row] = cid & 0x1FFFFFFF
     p = h + 1
-    if p < f1 and b[p] == 35:  # "##" CAN FD with one flag digit
+    token_end = f1
+    if p < f1 and b[p] == 35:  # "##" CAN FD with one flag digit: 1 BRS, 2 ESI, 4 FDF
         fl |= F_FD
         if p + 1 >= f1 or HEXVAL[b[p + 1]] < 0:
             return False
+        fd_flags = HEXVAL[b[p + 1]]
+        if fd_flags & 1:
+            fl |= F_BRS
+        if fd_flags & 2:
+            fl |= F_ESI
         p += 2
+    elif f1 - p >= 2 and b[f1 - 2] == 95:  # "_<code>": a classic DLC code 9-15 (8 bytes)
+        code = HEXVAL[b[f1 - 1]]
+        if code < 9:
+            return False
+        f1 -= 2
+        if f1 - p != 16 and not (f1 - p == 2 and (b[p] == 82 or b[p] == 114)
+                                 and b[p + 1] == 56):
+            return False  # only after 8 data bytes or "R8"
     n = 0
     if p < f1 and (b[p] == 82 or b[p] == 114):  # R r
         fl |= F_REMOTE
@@ -96,7 +126,7 @@ def _parse_line(b: np.ndarray, s: int, e: int, row: int, ts: np.ndarray, chan: n
         dlc[row] = n
     flags[row] = fl
     # optional direction, then nothing
-    r0 = skip_ws(b, f1, e)
+    r0 = skip_ws(b, token_end, e)
     if r0 < e:
         r1 = _scan.tok_end(b, r0, e)
         if r1 - r0 != 1 or b[r0] not in (82, 84, 114, 116):  # R T r t
