@@ -25,7 +25,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--dbc", action="append", default=[], metavar="FILE",
                    help="DBC file (repeatable; replaces the map's dbc list)")
     p.add_argument("--out", required=True, metavar="FILE",
-                   help="signal table: .parquet or .csv")
+                   help="signal table: .parquet, .csv or .mf4 (SI units and metadata, "
+                   "for asammdf GUI, CANape, nCode)")
     p.add_argument("--report", metavar="FILE.json",
                    help="ingest report (default: OUT with .report.json)")
     p.add_argument("--rate", type=float, default=None, help="output rate, Hz")
@@ -42,13 +43,21 @@ def write_table(res: Any, out: Path) -> None:
     from its columns with pyarrow, without importing pandas: the same file) or a DataFrame.
     """
     suffix = out.suffix.lower()
-    if suffix not in (".parquet", ".csv"):
-        raise ConfigError(f"output must end in .parquet or .csv, found {out.name!r}",
+    if suffix not in (".parquet", ".csv", ".mf4"):
+        raise ConfigError(f"output must end in .parquet, .csv or .mf4, found {out.name!r}",
                           field="--out")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     columns = getattr(res, "columns", None)
-    if suffix == ".parquet" and isinstance(columns, dict):
+    if suffix == ".mf4":  # SI units per channel, attrs in the header (asammdf)
+        from pipelines.recordings.io.mf4_signals import write_signals_mf4
+
+        if isinstance(columns, dict):
+            write_signals_mf4(columns, res.attrs, tmp)
+        else:
+            df = getattr(res, "table", res)
+            write_signals_mf4({str(c): df[c].to_numpy() for c in df.columns}, df.attrs, tmp)
+    elif suffix == ".parquet" and isinstance(columns, dict):
         from pipelines.recordings.table_file import write_parquet
 
         write_parquet(columns, res.attrs, tmp)

@@ -57,6 +57,10 @@ def recording_kind(path: str | os.PathLike[str]) -> str:
     if name.endswith(".gz"):
         name = name[:-3]
     suffix = Path(name).suffix
+    if suffix == ".mf4" and p.is_file():  # bus logging or decoded signals: by its groups
+        from pipelines.recordings.io.mf4_signals import is_bus_log
+
+        return "can" if is_bus_log(p) else "table"
     if suffix in CAN_SUFFIXES:
         return "can"
     if suffix in MCAP_SUFFIXES:
@@ -276,6 +280,11 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
         series, rep = read_mcap(path, names, time_source=smap.time_source, salvage=salvage)
         # MCAP log and publish times are ns since the Unix epoch by the format's convention
         return series, rep, {}, True, {}, None
+    if path.name.lower().endswith(".mf4"):  # decoded signals (DAQ), units from the file
+        from pipelines.recordings.io.mf4_signals import read_mf4_signals
+
+        series, rep = read_mf4_signals(path, names, salvage=salvage)
+        return series, rep, {}, rep.start_time_ns is not None, {}, None
     from pipelines.recordings.io.table import read_table
 
     series, rep = read_table(path, names, time_column=smap.time_column, salvage=salvage,
@@ -500,6 +509,12 @@ def read_signal_table(path: str | os.PathLike[str],
                           f"give --signals signals.toml or put {p.name}.signals.toml beside "
                           "it (see `ptoid init-signals`)", field="--signals")
     name = p.name.lower()
+    if name.endswith(".mf4"):  # decoded signals: a table ptoid wrote, or one DAQ group
+        from pipelines.recordings.io.mf4_signals import mf4_table
+
+        df = table_in_si(mf4_table(p), p)
+        validate_signal_table(df, required=required, source=str(p), uniform=uniform)
+        return df
     try:
         if not name.endswith((".parquet", ".pq")):
             from pipelines.recordings.io.table import check_text_table
