@@ -50,6 +50,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--retry-failed", action="store_true",
                    help="redo recordings that failed before with the same file and settings")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
+    from pipelines.cli._budget import add_budget_option
+
+    add_budget_option(p)
     p.set_defaults(func=run)
 
 

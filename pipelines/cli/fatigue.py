@@ -84,6 +84,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", metavar="OUT.json", help="write the full report as JSON")
     p.add_argument("--csv", metavar="CYCLES.csv", help="write one row per cycle")
     p.add_argument("--plot", metavar="F.png", help="histogram, matrix and level crossings")
+    from pipelines.cli._budget import add_budget_option
+
+    add_budget_option(p)
     p.set_defaults(func=run)
 
 

@@ -56,6 +56,9 @@ def register(subparsers: Any) -> None:
                    "(default 0.289 = 0.5/sqrt(3): class 0.5, rectangular); added to the intervals of k, c, the slip torque "
                    "and the inertias (not of the natural frequency, which does not depend on "
                    "it)")
+    from pipelines.cli._budget import add_budget_option
+
+    add_budget_option(p)
     p.set_defaults(func=run)
 
 

@@ -33,6 +33,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--salvage", action="store_true",
                    help="read what is readable from a damaged file (the report says what "
                    "was lost)")
+    from pipelines.cli._budget import add_budget_option
+
+    add_budget_option(p)
     p.set_defaults(func=run)
 
 

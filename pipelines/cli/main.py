@@ -114,7 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        from pipelines.cli._budget import budget_of
+
+        with budget_of(args):  # --memory-budget, before anything is read
+            return int(args.func(args) or 0)
     except (PtoidError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         print(f"ptoid {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -34,6 +34,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-operating-point", action="store_true",
                    help="skip the non-linear sweep at the operating point")
     p.add_argument("--out", required=True, metavar="DIR", help="report folder (created)")
+    from pipelines.cli._budget import add_budget_option
+
+    add_budget_option(p)
     p.set_defaults(func=run)
 
 

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pipelines.recordings import budget
 from pipelines.recordings.formats import CAN_SUFFIXES, MCAP_SUFFIXES, TABLE_SUFFIXES
 from pipelines.recordings.io.frames import (
     FLAG_ERROR,
@@ -413,11 +414,13 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     t_start = min(int(x.t[0]) for x in prepared)
     t_end = max(int(x.t[-1]) for x in prepared)
     n = int(np.floor((t_end - t_start) * rate / 1e9)) + 1
-    if n > MAX_GRID_SAMPLES:
-        raise RecordingError(
-            f"{p}: the grid would hold {n:,} samples ({(t_end - t_start) / 1e9:.6g} s at "
-            f"{rate:g} Hz; at most {MAX_GRID_SAMPLES:,}): lower [resample] rate_hz, or split "
-            "the recording")
+    cap = budget.current()
+    most = min(MAX_GRID_SAMPLES, cap.grid_samples(len(prepared)))
+    if n > most:
+        raise cap.refuse(p, f"a grid of {n:,} samples of {len(prepared)} channel(s) "
+                         f"({(t_end - t_start) / 1e9:.6g} s at {rate:g} Hz)",
+                         f"{most:,} samples", "lower [resample] rate_hz, or split the "
+                         "recording")
     grid = t_start + np.round(np.arange(n) * (1e9 / rate)).astype(np.int64)
     cols: dict[str, np.ndarray] = {"time": (grid - t_start) / 1e9}
     reports = []
@@ -516,10 +519,12 @@ def read_signal_table(path: str | os.PathLike[str],
         validate_signal_table(df, required=required, source=str(p), uniform=uniform)
         return df
     try:
-        if not name.endswith((".parquet", ".pq")):
-            from pipelines.recordings.io.table import check_text_table
+        from pipelines.recordings.io.table import check_parquet_table, check_text_table
 
+        if not name.endswith((".parquet", ".pq")):
             check_text_table(str(p))
+        else:
+            check_parquet_table(str(p))
         df = pd.read_parquet(p) if name.endswith((".parquet", ".pq")) else pd.read_csv(p)
     except RecordingError:
         raise

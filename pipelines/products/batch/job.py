@@ -272,13 +272,18 @@ TRANSIENT_ERRNO = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.
 
 def is_transient(exc: BaseException) -> bool:
     """Whether a job's failure is the system's (retried by the next run) rather than the
-    recording's (cached until the file or the settings change, or ``--retry-failed``)."""
+    recording's (cached until the file or the settings change, or ``--retry-failed``).
+
+    A refusal by the memory budget counts as the system's: the next run (perhaps with a
+    larger ``--memory-budget``) tries again, and a refusal costs no more than the check."""
+    from pipelines.recordings.budget import MemoryBudgetError
+
     seen: set[int] = set()
     e: BaseException | None = exc
     while e is not None and id(e) not in seen:
         seen.add(id(e))
-        if isinstance(e, MemoryError) or (isinstance(e, OSError)
-                                          and e.errno in TRANSIENT_ERRNO):
+        if isinstance(e, MemoryError | MemoryBudgetError) or (
+                isinstance(e, OSError) and e.errno in TRANSIENT_ERRNO):
             return True
         e = e.__cause__ or e.__context__
     return False

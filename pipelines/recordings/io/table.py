@@ -30,20 +30,21 @@ def _is_parquet(path: str) -> bool:
     return path.lower().endswith((".parquet", ".pq"))
 
 
-#: the largest CSV text read (after decompression; a larger table belongs in Parquet)
-MAX_TEXT_BYTES = 1 << 30
-
-
 def check_text_table(path: str) -> None:
-    """Refuse a CSV (or ``.csv.gz``) that no driveline table is: more than
-    :data:`MAX_TEXT_BYTES` of text, or a line longer than :data:`MAX_LINE` (a ``.gz`` of
-    zeros, a binary file). One streaming pass in 8 MiB blocks, memory bounded.
+    """Refuse a CSV (or ``.csv.gz``) that no driveline table is, or that the memory budget
+    cannot hold: more text than :attr:`~pipelines.recordings.budget.MemoryBudget.
+    text_table_bytes`, or a line longer than its ``line_bytes`` (a ``.gz`` of zeros, a
+    binary file). One streaming pass in 8 MiB blocks, memory bounded.
 
     Raises
     ------
     RecordingError
         Naming the file and the line, or the size reached.
     """
+    from pipelines.recordings import budget
+
+    cap = budget.current()
+    max_text, max_line = cap.text_table_bytes, cap.line_bytes
     opener = gzip.open if path.lower().endswith(".gz") else open
     total = line = longest_open = 0
     try:
@@ -53,17 +54,18 @@ def check_text_table(path: str) -> None:
                 if not block:
                     return
                 total += len(block)
-                if total > MAX_TEXT_BYTES:
-                    raise RecordingError(
-                        f"{path}: more than {MAX_TEXT_BYTES >> 20} MiB of text (decompressed): "
-                        "too large a CSV to read whole; export the table as Parquet")
+                if total > max_text:
+                    raise cap.refuse(path, "its CSV text (decompressed; pandas needs about 7x "
+                                     "the text in memory)",
+                                     f"{budget.format_size(max_text)} of text",
+                                     "export the table as Parquet") from None
                 start = 0
                 while True:
                     nl = block.find(b"\n", start)
                     seg = (nl if nl >= 0 else len(block)) - start
-                    if longest_open + seg > MAX_LINE:
+                    if longest_open + seg > max_line:
                         raise RecordingError(
-                            f"{path}: line {line + 1} is longer than {MAX_LINE:,} bytes "
+                            f"{path}: line {line + 1} is longer than {max_line:,} bytes "
                             "without a line end: not a CSV table (damaged, or binary?)")
                     if nl < 0:
                         longest_open += seg
@@ -75,10 +77,35 @@ def check_text_table(path: str) -> None:
         raise RecordingError(f"{path}: cannot read the table ({exc})") from exc
 
 
+def check_parquet_table(path: str) -> None:
+    """Refuse a Parquet file whose columns would not fit the memory budget once
+    decompressed (its metadata says how large they are: nothing is read).
+
+    Raises
+    ------
+    MemoryBudgetError
+        Naming the file, its uncompressed size and the limit.
+    """
+    import pyarrow.parquet as pq
+
+    from pipelines.recordings import budget
+
+    try:
+        meta = pq.ParquetFile(path).metadata
+    except (OSError, ValueError) as exc:
+        raise RecordingError(f"{path}: cannot read the table ({exc})") from exc
+    size = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+    cap = budget.current()
+    if size > cap.parquet_bytes:
+        raise cap.refuse(path, f"its columns, {budget.format_size(size)} once decompressed "
+                         f"({meta.num_rows:,} rows),",
+                         f"{budget.format_size(cap.parquet_bytes)} of table")
+
+
 def _sep(path: str) -> str:
     opener = gzip.open if path.lower().endswith(".gz") else open
     with opener(path, "rt", encoding="utf-8", errors="replace") as f:
-        first = f.readline(MAX_LINE + 1)
+        first = f.readline(MAX_LINE + 1)  # the format's bound (check_text_table ran first)
     counts = {s: first.count(s) for s in (",", ";", "\t")}
     return max(counts, key=lambda s: counts[s]) if any(counts.values()) else ","
 
@@ -90,6 +117,7 @@ def _load(path: str) -> tuple[pd.DataFrame, str, int]:
         check_text_table(path)
     try:
         if _is_parquet(path):
+            check_parquet_table(path)
             df = pd.read_parquet(path)
             df.index = pd.RangeIndex(1, len(df) + 1)
             return df, "row", 0

@@ -74,8 +74,31 @@ class CanLogReader:
         return next(self._iter)
 
     def read_all(self) -> FrameTable:
-        """Every frame of the file in one table (ignores ``chunk_frames``)."""
-        parts = list(self._blocks())
+        """Every frame of the file in one table (ignores ``chunk_frames``).
+
+        At most :attr:`~pipelines.recordings.budget.MemoryBudget.frame_bytes` of frames:
+        more is a :class:`~pipelines.recordings.budget.MemoryBudgetError` (``salvage``: the
+        frames up to the limit, and the damage says where reading stopped).
+        """
+        from pipelines.recordings import budget
+
+        cap = budget.current()
+        parts: list[FrameTable] = []
+        size = 0
+        for block in self._blocks():
+            size += _nbytes(block)
+            if size > cap.frame_bytes:
+                limit = f"{budget.format_size(cap.frame_bytes)} of frames"
+                if not self.salvage:
+                    raise cap.refuse(self.path, f"reading its frames whole ("
+                                     f"{self.report.frames:,} so far)", limit,
+                                     "read a shorter recording, or give more memory")
+                self._damage(f"reading stopped after {self.report.frames - len(block):,} "
+                             f"frames: the next would exceed the {limit} allowed by "
+                             f"{cap.describe()}")
+                self.report.frames -= len(block)
+                break
+            parts.append(block)
         if not parts:
             t = FrameTable.empty(source=self.path)
             t.absolute = self.absolute
@@ -238,6 +261,9 @@ class TextLogReader(CanLogReader):
 
         Blocks end on a line end, except the last one when the file does not end with one.
         """
+        from pipelines.recordings import budget
+
+        max_line = budget.current().line_bytes
         offset = 0
         line0 = 1
         rest = b""
@@ -251,10 +277,10 @@ class TextLogReader(CanLogReader):
                 buf = rest + chunk if rest else chunk
                 cut = buf.rfind(b"\n")
                 if cut < 0:
-                    if len(buf) > MAX_LINE:
+                    if len(buf) > max_line:
                         # no line of a CAN log is this long: a binary or damaged file (the
                         # text readers would otherwise copy it over and over)
-                        self._garbled(line0, buf[:80], f"line is longer than {MAX_LINE:,} "
+                        self._garbled(line0, buf[:80], f"line is longer than {max_line:,} "
                                       "bytes without a line end (not a text log line)")
                         if self.salvage:  # skip to the next line end
                             nl = -1
@@ -297,6 +323,11 @@ def _rows(t: FrameTable, a: int, b: int) -> FrameTable:
                       t.is_extended[a:b], t.is_fd[a:b], t.is_remote[a:b], t.is_error[a:b],
                       t.dlc[a:b], t.data[a:b], t.channels, t.absolute, t.source,
                       t.is_brs[a:b], t.is_esi[a:b])
+
+
+def _nbytes(t: FrameTable) -> int:
+    """Bytes of a frame table's columns."""
+    return sum(int(getattr(a, "nbytes", 0)) for a in vars(t).values())
 
 
 def line_count(block: np.ndarray) -> int:

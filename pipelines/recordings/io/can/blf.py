@@ -44,6 +44,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from pipelines.recordings import budget
 from pipelines.recordings.io.frames import FrameTable, RecordingError
 
 from . import _layout
@@ -83,8 +84,9 @@ except ImportError:  # pragma: no cover - depends on the environment
     _isal = None
 
 
-#: the most bytes one log container may inflate to (vendor loggers write 128 KiB); more is
-#: a damaged header or a decompression bomb, and is never allocated
+#: the most bytes one log container may inflate to at the default memory budget (vendor
+#: loggers write 128 KiB); more is a damaged header or a decompression bomb, and is never
+#: allocated. In force: :attr:`pipelines.recordings.budget.MemoryBudget.container_bytes`
 MAX_INFLATED = 1 << 26
 
 
@@ -101,11 +103,13 @@ def inflate(payload: bytes, usize: int) -> bytes:
     ------
     zlib.error
         The data do not decompress, or declare or hold more than :data:`MAX_INFLATED`
-        or ``usize`` bytes.
+        or ``usize`` bytes (the cap: :mod:`pipelines.recordings.budget`).
     """
-    if not 0 <= usize <= MAX_INFLATED:
-        raise zlib.error(f"declares {usize} uncompressed bytes, more than the {MAX_INFLATED} a "
-                         "log container may hold")
+    cap = budget.current()
+    if not 0 <= usize <= cap.container_bytes:
+        raise zlib.error(f"declares {usize} uncompressed bytes, more than the "
+                         f"{budget.format_size(cap.container_bytes)} a log container may hold "
+                         f"under {cap.describe()}")
     if _isal is not None:
         try:
             d = _isal.decompressobj()
@@ -121,7 +125,7 @@ def inflate(payload: bytes, usize: int) -> bytes:
         # stream still gets zlib's own error; a stream that really holds more is refused
         total = len(out)
         tail = dz.unconsumed_tail
-        while tail and total <= 8 * MAX_INFLATED:
+        while tail and total <= 8 * cap.container_bytes:
             total += len(dz.decompress(tail, 1 << 20))
             tail = dz.unconsumed_tail
         if not tail:
@@ -345,6 +349,7 @@ class BLFReader(CanLogReader):
         self._map: list[tuple[int, int]] = []  # (stream offset, container file offset)
         self._resync = False
         off = header_size
+        max_container = budget.current().container_bytes
         while True:
             base = f.read(OBJ_BASE.size)
             if not base:
@@ -356,7 +361,7 @@ class BLFReader(CanLogReader):
                              f"that starts at byte {off} (cut short)")
                 return
             sig, _hsize, _hver, osize, otype = OBJ_BASE.unpack(base)
-            if sig != b"LOBJ" or osize < 32 or osize > MAX_CONTAINER:
+            if sig != b"LOBJ" or osize < 32 or osize > max_container:
                 what = ("no \"LOBJ\" object signature" if sig != b"LOBJ"
                         else f"impossible object size {osize}")
                 yield from self._flush(final=True)
@@ -377,7 +382,7 @@ class BLFReader(CanLogReader):
                     method, usize = CONTAINER.unpack_from(body)
                     part = body[CONTAINER.size:]
                     try:
-                        got = (zlib.decompressobj().decompress(part, min(usize, MAX_INFLATED))
+                        got = (zlib.decompressobj().decompress(part, min(usize, max_container))
                                if method == 2 else part)
                     except zlib.error:
                         got = b""

@@ -34,6 +34,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Schema, Statistics
 
+from pipelines.recordings import budget
+
 MAGIC = b"\x89MCAP0\r\n"
 _REC = struct.Struct("<BQ")  # opcode, length
 _MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
@@ -301,9 +303,11 @@ class Scanner:
         if len(data) != rlen:
             raise ScanDamage(off, f"chunk at byte {off}: records overrun the chunk")
         what = f"chunk at byte {off} (log time {start}..{end} ns)"
-        if usize > MAX_CHUNK:
+        cap = budget.current()
+        if usize > cap.chunk_bytes:
             raise ScanDamage(off, f"{what}: declares {usize} uncompressed bytes, more than the "
-                                  f"{MAX_CHUNK} a chunk may hold here (a damaged header or a "
+                                  f"{budget.format_size(cap.chunk_bytes)} a chunk may hold "
+                                  f"under {cap.describe()} (a damaged header or a "
                                   "decompression bomb)")
         try:
             buf = _decompress(compression, bytes(data), usize)
@@ -366,7 +370,8 @@ class Scanner:
                 import zstandard
 
                 with zstandard.ZstdDecompressor().stream_reader(bytes(data)) as r:
-                    buf = r.read(MAX_CHUNK)  # a broken tail: at most one chunk's worth
+                    # a broken tail: at most one chunk's worth
+                    buf = r.read(budget.current().chunk_bytes)
             elif compression == "":
                 buf = bytes(data)
             else:
@@ -384,8 +389,9 @@ class Scanner:
         self.log.damage.append(dmg)
 
 
-#: the most bytes one chunk may decompress to (writers use 1-64 MiB): more is a damaged
-#: header or a decompression bomb, and is never allocated
+#: the most bytes one chunk may decompress to at the default memory budget (writers use
+#: 1-64 MiB): more is a damaged header or a decompression bomb, and is never allocated. In
+#: force: :attr:`pipelines.recordings.budget.MemoryBudget.chunk_bytes`
 MAX_CHUNK = 1 << 28
 
 
