@@ -289,6 +289,9 @@ def test_random_sessions_agree_with_the_reference(tmp_path: Path) -> None:
     assert len(want) > 20
     assert got == want
     assert len(res.messages) == len(want)
+    # both paths ran: clean BAMs (checked all at once) and sessions checked one by one
+    troubled = {(p.source_address, p.pgn) for p in res.problems}
+    assert len(res.problems) > 5 and len(want) > len(troubled)
 
 
 def test_orphans_and_bad_announcements_are_reported(tmp_path: Path) -> None:

@@ -148,13 +148,6 @@ class TpResult:
                 "problems": [p.to_dict() for p in self.problems[:limit]]}
 
 
-def message_id(pgn: int, source_address: int, destination: int) -> int:
-    """29-bit identifier of a reassembled message (priority :data:`MESSAGE_PRIORITY`)."""
-    pf = (pgn >> 8) & 0xFF
-    ps = pgn & 0xFF if pf >= j1939.PDU2_FIRST_PF else destination
-    return (MESSAGE_PRIORITY << 26) | ((pgn & 0x3FF00) << 8) | (ps << 8) | source_address
-
-
 def _at(ns: int | np.integer[Any]) -> str:
     """A time of the recording, from its first frame."""
     return f"{int(ns) / 1e9:.3f} s"
@@ -169,7 +162,6 @@ class _Session:
     """One announced session and its events (time order)."""
 
     bus: str
-    code: int            # bus code in the FrameTable
     sa: int
     da: int
     pgn: int
@@ -297,35 +289,74 @@ def reassemble(frames: FrameTable) -> TpResult:
         _orphans(problems, lost & ~(ab & ev_mirror) & ~found, ev_key, ev_t, ev_kind,
                  ev_carried, names, t0)
 
-    starts = open_pos
+    # per-session columns (one entry per announcement)
+    n_s = open_pos.size
+    s_key = ev_key[open_pos]
+    s_row = ev_row[open_pos]
+    s_head = frames.data[s_row, :4].astype(np.int64)
+    s_mode, s_size, s_pk = s_head[:, 0], s_head[:, 1] | (s_head[:, 2] << 8), s_head[:, 3]
+    s_pgn, s_t = ev_carried[open_pos], ev_t[open_pos]
+    fast = _clean_bams(sid, ev_kind, ev_t, ev_b2, ev_row, frames, n_s, s_key, s_mode, s_size,
+                       s_pk)
+    # packets of the clean BAMs: in sequence order already
+    on = sid >= 0
+    take = on & (ev_kind == _DT) & fast[np.where(on, sid, 0)]
+    pk_sess, pk_rows, pk_seq = sid[take], ev_row[take], ev_b2[take]
+    done = np.zeros(n_s, np.int64)
+    np.maximum.at(done, pk_sess, ev_t[take])
+    msg_sess = [np.flatnonzero(fast)]
+    msg_t = [done[fast]]
+    parts_sess, parts_rows, parts_seq = [pk_sess], [pk_rows], [pk_seq]
     stops = np.append(open_pos[1:], ev_key.size)
-    sessions = []
-    for i, (a, b) in enumerate(zip(starts.tolist(), stops.tolist(), strict=True)):
-        k = int(ev_key[a])
-        r = int(ev_row[a])
+    for i in np.flatnonzero(~fast).tolist():  # the others, one by one
+        a, b = int(open_pos[i]), int(stops[i])
+        k = int(s_key[i])
         sel = slice(a, b)
         keep = sid[sel] == i
         nxt = int(ev_t[b]) if b < ev_key.size and int(ev_key[b]) == k else None
-        d = frames.data[r]
-        sessions.append(_Session(
-            names[k >> 16], k >> 16, (k >> 8) & 0xFF, k & 0xFF, int(ev_carried[a]),
-            int(d[1]) | (int(d[2]) << 8), int(d[3]), int(d[0]), int(ev_t[a]),
-            ev_kind[sel][keep], ev_t[sel][keep], ev_row[sel][keep],
-            ev_b2[sel][keep], ev_b1[sel][keep], ev_carried[sel][keep], nxt))
-    # DT sequence numbers (byte 0) of the sessions' packets
-    out_rows: list[np.ndarray] = []
-    out_seq: list[np.ndarray] = []
-    out_msg: list[tuple[_Session, int]] = []
-    for s in sessions:
-        got = _check_session(s, frames, problems, end_of_record, t0)
+        sess = _Session(
+            names[k >> 16], (k >> 8) & 0xFF, k & 0xFF, int(s_pgn[i]), int(s_size[i]),
+            int(s_pk[i]), int(s_mode[i]), int(s_t[i]), ev_kind[sel][keep], ev_t[sel][keep],
+            ev_row[sel][keep], ev_b2[sel][keep], ev_b1[sel][keep], ev_carried[sel][keep], nxt)
+        got = _check_session(sess, frames, problems, end_of_record, t0)
         if got is not None:
             rows_used, seq_used, t_done = got
-            out_rows.append(rows_used)
-            out_seq.append(seq_used)
-            out_msg.append((s, t_done))
+            parts_sess.append(np.full(rows_used.size, i, np.int64))
+            parts_rows.append(rows_used)
+            parts_seq.append(seq_used)
+            msg_sess.append(np.array([i]))
+            msg_t.append(np.array([t_done], np.int64))
     problems.sort(key=lambda p: p.time_ns)
-    return TpResult(_assemble(frames, out_msg, out_rows, out_seq), problems, len(sessions),
-                    sum(s.mode == BAM for s in sessions), sum(s.mode == RTS for s in sessions))
+    ms = np.concatenate(msg_sess)
+    messages = _assemble(frames, ms, np.concatenate(msg_t), s_key[ms], s_pgn[ms], s_size[ms],
+                         np.concatenate(parts_sess), np.concatenate(parts_rows),
+                         np.concatenate(parts_seq))
+    return TpResult(messages, problems, n_s, int(np.count_nonzero(s_mode == BAM)),
+                    int(np.count_nonzero(s_mode == RTS)))
+
+
+def _clean_bams(sid: np.ndarray, kind: np.ndarray, t: np.ndarray, seq: np.ndarray,
+                rows: np.ndarray, frames: FrameTable, n_s: int, key: np.ndarray,
+                mode: np.ndarray, size: np.ndarray, packets: np.ndarray) -> np.ndarray:
+    """Which sessions are BAMs to 0xFF with a valid announcement whose events are exactly
+    the packets 1..n in order, each long enough, at most 200 ms apart: they need no
+    per-session check (vectorised over all sessions; everything else goes one by one)."""
+    on = np.flatnonzero(sid >= 0)
+    ks, kk, kt, kq = sid[on], kind[on], t[on], seq[on]
+    first = np.flatnonzero(kk == _OPEN)           # compacted: sessions are contiguous
+    count = np.diff(np.append(first, on.size))
+    rank = np.arange(on.size) - np.repeat(first, count)
+    ok = ((mode == BAM) & ((key & 0xFF) == 0xFF) & (size >= 9) & (size <= MAX_SIZE)
+          & (packets == -(-size // 7)) & (count == packets + 1))
+    pos = rank > 0
+    bad = pos & ((kk != _DT) | (kq != rank))
+    gap = np.zeros(on.size, np.int64)
+    gap[1:] = np.diff(kt)
+    bad |= pos & (gap > BAM_MAX_GAP)
+    need = np.minimum(7, size[ks] - (rank - 1) * 7) + 1
+    bad |= pos & (frames.dlc[rows[on]].astype(np.int64) < need)
+    ok &= np.bincount(ks[bad], minlength=n_s) == 0
+    return ok
 
 
 def _orphans(problems: list[TpProblem], rep: np.ndarray, key: np.ndarray, t: np.ndarray,
@@ -509,32 +540,36 @@ def _pick(seq: np.ndarray, last: bool) -> np.ndarray:
     return idx
 
 
-def _assemble(frames: FrameTable, msgs: list[tuple[_Session, int]], rows: list[np.ndarray],
-              seqs: list[np.ndarray]) -> FrameTable:
-    """The delivered messages as a FrameTable (payload put together in one scatter)."""
-    m = len(msgs)
+def _assemble(frames: FrameTable, sess: np.ndarray, t: np.ndarray, key: np.ndarray,
+              pgn: np.ndarray, size: np.ndarray, pk_sess: np.ndarray, pk_rows: np.ndarray,
+              pk_seq: np.ndarray) -> FrameTable:
+    """The delivered messages as a FrameTable, the payload put together in one scatter.
+
+    ``sess``, ``t``, ``key``, ``pgn``, ``size``: per message (its session number, time,
+    bus/SA/DA key, PGN, announced size); ``pk_*``: per packet used (session number, frame
+    row, sequence number)."""
+    m = sess.size
     if m == 0:
         out = FrameTable.empty(8, frames.source)
         out.channels = frames.channels
         out.dlc = out.dlc.astype(np.uint16)
         return out
-    size = np.array([s.size for s, _ in msgs], np.int64)
     width = max(8, int(size.max()))
     data = np.zeros((m, width), np.uint8)
-    counts = np.array([r.size for r in rows])
-    msg_of = np.repeat(np.arange(m), counts)
-    all_rows = np.concatenate(rows)
-    all_seq = np.concatenate(seqs)
-    cols = (all_seq[:, None] - 1) * 7 + np.arange(7)[None, :]
+    slot = np.full(int(sess.max()) + 1, -1, np.int64)
+    slot[sess] = np.arange(m)
+    msg_of = slot[pk_sess]
+    cols = (pk_seq[:, None] - 1) * 7 + np.arange(7)[None, :]
     inside = cols < size[msg_of][:, None]
-    src = frames.data[all_rows, 1:8]
+    src = frames.data[pk_rows, 1:8]
     r_idx = np.broadcast_to(msg_of[:, None], cols.shape)
     data[r_idx[inside], cols[inside]] = src[inside]
-    t = np.array([td for _, td in msgs], np.int64)
     order = np.argsort(t, kind="stable")
-    chan = np.array([s.code for s, _ in msgs], np.int16)
-    ids = np.array([message_id(s.pgn, s.sa, s.da) for s, _ in msgs], np.uint32)
+    sa, da = (key >> 8) & 0xFF, key & 0xFF
+    pf = (pgn >> 8) & 0xFF
+    ps = np.where(pf >= j1939.PDU2_FIRST_PF, pgn & 0xFF, da)
+    ids = ((MESSAGE_PRIORITY << 26) | ((pgn & 0x3FF00) << 8) | (ps << 8) | sa).astype(np.uint32)
     z = np.zeros(m, bool)
-    return FrameTable(t[order], chan[order], ids[order], np.ones(m, bool), z, z.copy(),
-                      z.copy(), size.astype(np.uint16)[order], data[order], frames.channels,
-                      frames.absolute, frames.source)
+    return FrameTable(t[order], (key >> 16).astype(np.int16)[order], ids[order],
+                      np.ones(m, bool), z, z.copy(), z.copy(), size.astype(np.uint16)[order],
+                      data[order], frames.channels, frames.absolute, frames.source)
