@@ -60,6 +60,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--signals", metavar="MAP",
                    help="channel map of a CAN/MCAP recording (default: RECORDING.signals.toml "
                    "beside the recording)")
+    from pipelines.cli._timezone import add_timezone_option
+
+    add_timezone_option(p)
     p.add_argument("--channel", default="torque", help="torque column, N·m (default: torque)")
     p.add_argument("--hysteresis", type=float, default=None, metavar="H",
                    help="hysteresis gate, N·m (default: the channel's noise gate, 6 x its "
@@ -132,7 +135,10 @@ def run(args: argparse.Namespace) -> int:
             f"--m must be comma-separated numbers, e.g. 3,5,8; got {args.m!r}"
         ) from None
     curve, dmg = load_sn_curve(args.sn) if args.sn else (None, {})
-    df, _ = read(path, args.signals, required=(), uniform=False)
+    from pipelines.cli._timezone import with_timezone
+
+    df, _ = read(path, with_timezone(path, args.signals, args.timezone), required=(),
+                 uniform=False)
     torque, time = _channel(df, args.channel, path)
     # the channel's own start and end (NaN before it starts and after it stops on the
     # resampled grid: not gaps) are left out, as in the report; interior NaN follow --nan

@@ -31,6 +31,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or signal table")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (default: RECORDING.signals.toml beside the recording)")
+    from pipelines.cli._timezone import add_timezone_option
+
+    add_timezone_option(p)
     p.add_argument("--driveline", metavar="CONFIG", help="TOML or preset with known inertias")
     p.add_argument("--model", default="auto", choices=["auto", *MODELS])
     p.add_argument("--estimator", default="auto", choices=["auto", "characteristic", "dynamic"])
@@ -119,7 +122,10 @@ def run(args: argparse.Namespace) -> int:
         if tau < 0:
             raise ConfigError(f"must be ≥ 0 s, found {tau:g}", field="--drift-knots")
         tau = tau or None
-    an = analyse(Path(args.recording), args.signals, driveline=driveline, model=args.model,
+    from pipelines.cli._timezone import with_timezone
+
+    signals = with_timezone(args.recording, args.signals, args.timezone)
+    an = analyse(Path(args.recording), signals, driveline=driveline, model=args.model,
                  fatigue=False, raise_fit_errors=True, estimator=args.estimator,
                  params=_overrides(args.fix, args.bound), method=args.method,
                  operating_point=not args.no_operating_point, nan_policy=args.nan,

@@ -30,6 +30,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--report", metavar="FILE.json",
                    help="ingest report (default: OUT with .report.json)")
     p.add_argument("--rate", type=float, default=None, help="output rate, Hz")
+    from pipelines.cli._timezone import add_timezone_option
+
+    add_timezone_option(p)
     p.add_argument("--salvage", action="store_true",
                    help="read what is readable from a damaged file (the report says what "
                    "was lost)")
@@ -112,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     smap = load_signal_map(signals)
     if args.dbc:
         smap = smap.with_dbc(args.dbc)
-    res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate)
+    res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate,
+                 timezone=args.timezone)
     out = Path(args.out)
     write_table(res, out)
     rep = Path(args.report) if args.report else out.with_name(out.stem + ".report.json")

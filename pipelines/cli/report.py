@@ -25,6 +25,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or DAQ table")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (default: RECORDING.signals.toml beside the recording)")
+    from pipelines.cli._timezone import add_timezone_option
+
+    add_timezone_option(p)
     p.add_argument("--driveline", metavar="CONFIG",
                    help="TOML driveline file or preset: known inertias and the [fleet] band")
     p.add_argument("--model", default="auto", choices=["auto", *MODELS])
@@ -60,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.recording}: no channel map: give --signals signals.toml or put "
                           f"{Path(args.recording).name}.signals.toml beside it (see `ptoid "
                           "init-signals`)", field="--signals")
+    from pipelines.cli._timezone import with_timezone
+
+    signals = with_timezone(args.recording, signals, args.timezone)
     res = make_report(args.recording, signals, args.out, driveline=args.driveline,
                       model=args.model, sn=args.sn, m=ms,
                       operating_point=not args.no_operating_point)

@@ -123,12 +123,15 @@ class IngestReport:
     #: J1939 layer (CAN): ``transport`` sessions and problems, ``dm1`` active faults (times
     #: in s of the table), ``reference_torque_Nm`` per sender (EC1); empty when none
     j1939: dict[str, Any] = field(default_factory=dict)
+    #: the start's clock (:func:`pipelines.recordings.timezones.clock_metadata`): ``clock``
+    #: ("wall clock", "epoch", "relative"), ``timezone`` (IANA name or None), ``utc_offset``
+    clock: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {"source": self.source, "kind": self.kind, "reader": self.reader.to_dict(),
                 "rate_hz": self.rate_hz, "samples": self.samples,
-                "start_time_utc": self.start_time_utc,
+                "start_time_utc": self.start_time_utc, "clock": dict(self.clock),
                 "channels": [c.to_dict() for c in self.channels], "unknown": self.unknown,
                 "warnings": list(self.warnings),
                 **({"j1939": self.j1939} if self.j1939 else {})}
@@ -138,7 +141,9 @@ class IngestReport:
         r = self.reader
         lines = [f"{self.source}: {self.kind}, {r.frames:,} frames/messages read, "
                  f"{self.samples:,} samples at {self.rate_hz:g} Hz"
-                 + (f", start {self.start_time_utc}" if self.start_time_utc else "")]
+                 + (f", start {self.start_time_utc}" if self.start_time_utc else "")
+                 + (f" ({self.clock['timezone']}, UTC{self.clock['utc_offset']})"
+                    if self.clock.get("timezone") else "")]
         if r.garbled:
             lines.append(f"  {len(r.garbled)} garbled line(s)/record(s), first at "
                          f"{r.garbled[0][0]}: {r.garbled[0][1]!r}")
@@ -198,30 +203,24 @@ class IngestResult:
         return self._table
 
 
-#: CAN log formats whose start time is the logging PC's wall clock, zone not stated
-WALL_CLOCK_FORMATS = (".blf", ".asc")
-
-
 def _wall_clock_shift(p: Path, kind: str, smap: SignalMap, rep: ReadReport,
                       warnings: list[str]) -> int:
-    """ns to subtract from a BLF/ASC recording's absolute times to make them UTC: their
-    start is the logging PC's wall clock. With ``[recording] timezone`` the zone's offset
-    at the start; without, 0 and a warning (the wall clock is shown as if UTC)."""
+    """ns to subtract from a BLF/ASC/TRC recording's absolute times to make them UTC: their
+    start is the logging PC's wall clock. With ``[recording] timezone`` (or ``--timezone``)
+    the zone's offset at the start; without, 0 and a warning (the wall clock is shown as if
+    UTC). See :mod:`pipelines.recordings.timezones`."""
+    from pipelines.recordings.timezones import is_wall_clock, wall_clock_offset_ns
+
     name = p.name.lower().removesuffix(".gz")
-    if kind != "can" or not name.endswith(WALL_CLOCK_FORMATS) or rep.start_time_ns is None:
+    if kind != "can" or not is_wall_clock(name) or rep.start_time_ns is None:
         return 0
     if smap.timezone is None:
         warnings.append(f"{p.name}: the start time is the logging PC's wall clock ("
                         f"{name.rsplit('.', 1)[1].upper()} states no time zone); it is shown "
-                        "as if UTC: give [recording] timezone = \"Europe/Berlin\" (the "
-                        "logger's) in the channel map to place it")
+                        "as if UTC: give --timezone Europe/Berlin or [recording] timezone = "
+                        "\"Europe/Berlin\" (the logger's) in the channel map to place it")
         return 0
-    import datetime as _dt
-    import zoneinfo
-
-    wall = _dt.datetime.fromtimestamp(rep.start_time_ns / 1e9, tz=_dt.UTC).replace(tzinfo=None)
-    off = zoneinfo.ZoneInfo(smap.timezone).utcoffset(wall)
-    shift = int(round(off.total_seconds() * 1e9)) if off is not None else 0
+    shift = wall_clock_offset_ns(int(rep.start_time_ns), smap.timezone)
     rep.start_time_ns = int(rep.start_time_ns) - shift
     return shift
 
@@ -299,7 +298,8 @@ MAX_GRID_SAMPLES = 200_000_000
 
 
 def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[str], *,
-           salvage: bool = False, rate_hz: float | None = None) -> IngestResult:
+           salvage: bool = False, rate_hz: float | None = None,
+           timezone: str | None = None) -> IngestResult:
     """Read a recording through a channel map into the canonical signal table.
 
     Parameters
@@ -313,6 +313,10 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         of raising.
     rate_hz : float, optional
         Output rate, Hz (overrides the map's ``[resample] rate_hz``).
+    timezone : str, optional
+        IANA zone of the logging PC's clock (overrides the map's ``[recording] timezone``):
+        places a BLF/ASC/TRC wall-clock start in UTC; for every format it goes into the
+        metadata and the report shows the start in it.
 
     Returns
     -------
@@ -325,6 +329,12 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     if not p.exists():
         raise RecordingError(f"{p}: no such file")
     smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
+    if timezone is not None:
+        import dataclasses
+
+        from pipelines.recordings.timezones import check_zone
+
+        smap = dataclasses.replace(smap, timezone=check_zone(timezone))
     kind = recording_kind(p)
     series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
@@ -452,10 +462,14 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     start_abs = None
     if absolute or rep.start_time_ns is not None:
         start_abs = dt.datetime.fromtimestamp(t_start / 1e9, tz=dt.UTC).isoformat()
+    from pipelines.recordings.timezones import clock_metadata
+
+    clock = clock_metadata(p.name, kind, int(t_start) if start_abs else None, smap.timezone)
     attrs = {"source": str(p), "rate_hz": float(rate), "start_time_utc": start_abs,
-             "start_time_ns": int(t_start)}
+             "start_time_ns": int(t_start), "timezone": clock["timezone"],
+             "utc_offset": clock["utc_offset"], "clock": clock["clock"]}
     report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
-                          warnings)
+                          warnings, clock=clock)
     if j19:
         from pipelines.recordings.io.can.j1939_read import j1939_warnings
 

@@ -413,6 +413,21 @@ def _when(iso: str) -> str:
     return t.strftime("%Y-%m-%d %H:%M:%S") + (f".{ms:03d}" if 0 < ms < 1000 else "") + " UTC"
 
 
+def _zone(ir: Any) -> str:
+    """`` = 2026-07-14 14:30:05.250 Europe/Berlin (UTC+02:00)`` when the recording's zone is
+    known; for a wall-clock start (BLF/ASC/TRC) without one, that it is shown as if UTC."""
+    clock = getattr(ir, "clock", None) or {}
+    zone = clock.get("timezone")
+    if zone:
+        from pipelines.recordings.timezones import local_text
+
+        t = dt.datetime.fromisoformat(str(ir.start_time_utc))
+        return f" = {local_text(round(t.timestamp() * 1e3) * 1_000_000, zone)}"
+    if clock.get("clock") == "wall clock":
+        return " (the logger's wall clock, time zone unknown: shown as if UTC)"
+    return ""
+
+
 def _gate_words(fz: dict[str, Any]) -> str:
     """`` (hysteresis gate 12 N·m)`` when the fatigue summary states one."""
     gate = _gate(fz)
@@ -455,7 +470,8 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     ir = res.ingest
     meta = (f"recording <code>{H.esc(res.recording)}</code> · {H.esc(ir.kind)} · "
             f"{ir.samples:,} samples at {ir.rate_hz:g} Hz"
-            + (f" · start {H.esc(_when(ir.start_time_utc))}" if ir.start_time_utc else "")
+            + (f" · start {H.esc(_when(ir.start_time_utc))}{H.esc(_zone(ir))}"
+               if ir.start_time_utc else "")
             + (f" · driveline {H.esc(cfg.source if cfg else dl.name if dl else '')}"
                if dl is not None else "")
             + f" · generated {dt.datetime.now(dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}")
