@@ -36,6 +36,7 @@ from pipelines.recordings.resample import (
     linear_plan,
     resample,
 )
+from pipelines.recordings.session import Session
 from pipelines.recordings.signals import SignalMap, load_signal_map
 from pipelines.recordings.units import plausibility
 from sim.errors import ConfigError
@@ -326,7 +327,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         ``rate_hz``. ``report``: the :class:`IngestReport`.
     """
     p = Path(path)
-    if not p.exists():
+    if not p.exists() and not isinstance(path, Session):
         raise RecordingError(f"{p}: no such file")
     smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
     if timezone is not None:
@@ -335,10 +336,14 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         from pipelines.recordings.timezones import check_zone
 
         smap = dataclasses.replace(smap, timezone=check_zone(timezone))
-    kind = recording_kind(p)
-    series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)
     warnings: list[str] = []
-    shift_ns = _wall_clock_shift(p, kind, smap, rep, warnings)
+    if isinstance(path, Session):  # split files: each read alone, stitched in time order
+        kind, shift_ns = path.kind, 0
+        series, rep, unknown, absolute, hints, j19 = path.read_sources(smap, salvage, warnings)
+    else:
+        kind = recording_kind(p)
+        series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)
+        shift_ns = _wall_clock_shift(p, kind, smap, rep, warnings)
     prepared: list[_Prepared] = []
     # the channels of one CAN message share their time array, hence its checks
     checked: list[tuple[np.ndarray, TimeCheck]] = []
@@ -475,6 +480,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
 
         report.j1939 = j19.to_dict(t_start + shift_ns)
         report.warnings.extend(j1939_warnings(report.j1939))
+    if isinstance(path, Session):
+        path.annotate(attrs, t_start, float(rate), n)
     return IngestResult(cols, attrs, report)
 
 

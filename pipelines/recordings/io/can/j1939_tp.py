@@ -555,15 +555,15 @@ def _assemble(frames: FrameTable, sess: np.ndarray, t: np.ndarray, key: np.ndarr
         out.dlc = out.dlc.astype(np.uint16)
         return out
     width = max(8, int(size.max()))
-    data = np.zeros((m, width), np.uint8)
     slot = np.full(int(sess.max()) + 1, -1, np.int64)
     slot[sess] = np.arange(m)
-    msg_of = slot[pk_sess]
-    cols = (pk_seq[:, None] - 1) * 7 + np.arange(7)[None, :]
-    inside = cols < size[msg_of][:, None]
-    src = frames.data[pk_rows, 1:8]
-    r_idx = np.broadcast_to(msg_of[:, None], cols.shape)
-    data[r_idx[inside], cols[inside]] = src[inside]
+    # each packet's 7 bytes in place (7 columns of spare room for the last packet's
+    # padding), then the padding past each message's size cleared
+    full = np.zeros((m, 7 * (-(-width // 7)) + 7), np.uint8)
+    start = slot[pk_sess] * full.shape[1] + (pk_seq - 1) * 7
+    full.reshape(-1)[start[:, None] + np.arange(7)] = frames.data[pk_rows, 1:8]
+    data = full[:, :width]
+    data[np.arange(width)[None, :] >= size[:, None]] = 0
     order = np.argsort(t, kind="stable")
     sa, da = (key >> 8) & 0xFF, key & 0xFF
     pf = (pgn >> 8) & 0xFF
