@@ -105,8 +105,19 @@ def read(recording: str | os.PathLike[str], signals: Any = None, *,
     """
     from pipelines.recordings.ingest import ingest, read_signal_table, recording_kind
     from pipelines.recordings.io.frames import RecordingError
+    from pipelines.recordings.session import Session
     from pipelines.recordings.sidecar import sidecar_map
 
+    if isinstance(recording, Session):  # split files: always through a channel map
+        signals = signals if signals is not None else recording.sidecar()
+        if signals is None:
+            from sim.errors import ConfigError
+
+            raise ConfigError(f"{recording}: a session needs a channel map: give --signals "
+                              "signals.toml or put FILE.signals.toml beside its first file",
+                              field="--signals")
+        res = ingest(recording, signals)
+        return res.table, res.report
     p = Path(recording)
     if signals is None:
         if not p.exists():
@@ -254,16 +265,24 @@ def fatigue_summary(table: pd.DataFrame, *, channel: str = "torque",
     """
     from ident import fatigue as F
     from pipelines.fatigue_files import load_sn_curve, miner_damage_of
+    from pipelines.recordings.session import count_mask, file_chunks
 
     torque = table[channel].to_numpy(dtype=float)
     time = table["time"].to_numpy(dtype=float)
     gate = F.noise_gate(torque) if hysteresis == "auto" else None
     h = gate.hysteresis if gate is not None else float(hysteresis)
     notes: list[str] = []
+    keep = count_mask(table, channel)  # a session: one history across its files
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", F.FatigueWarning)
-        cycles = F.rainflow(torque, time, method="astm", residue="half", nan_policy="split",
-                            hysteresis=h)
+        if keep is None:
+            cycles = F.rainflow(torque, time, method="astm", residue="half",
+                                nan_policy="split", hysteresis=h)
+        else:  # the streaming counter fed file by file: the residue carries across files
+            counter = F.RainflowCounter("astm", "half", h, "split")
+            for rows in file_chunks(table, keep):
+                counter.process(torque[rows], time[rows])
+            cycles = counter.result()
     notes += [f"fatigue: {w.message}" for w in caught if issubclass(w.category,
                                                                     F.FatigueWarning)]
     duration = float(time[-1] - time[0]) if time.size > 1 else 0.0

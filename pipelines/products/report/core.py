@@ -203,6 +203,10 @@ def _config(spec: DrivelineSpec) -> tuple[DrivelineConfig | None, Driveline | No
 
 
 def _read(recording: str | os.PathLike[str], signals: Any) -> Any:
+    from pipelines.recordings.session import Session
+
+    if isinstance(recording, Session):  # split files (pipelines.recordings.session)
+        return ingest(recording, signals)
     p = Path(recording)
     if not p.exists():
         raise ReportError(f"recording {p}: no such file")
