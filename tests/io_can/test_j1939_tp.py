@@ -584,3 +584,23 @@ def test_html_report_shows_the_dm1_faults(tmp_path: Path) -> None:
     assert row in page and "<td>MIL, amber warning</td>" in page
     assert "1 session(s) (1 BAM, 0 RTS/CTS), 1 message(s) reassembled" in page
     assert [f["spn"] for f in res.ingest.j1939["dm1"]] == [110, 190]
+
+
+def test_bare_dbc_multi_packet_message_gets_the_diagnostic(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """EC1 only ever travels by BAM: the hint counts the reassembled messages by sender."""
+    rec, _ = engine_log(tmp_path)
+    dbc = tmp_path / "bare.dbc"
+    dbc.write_text(BARE_DBC)
+    m = tmp_path / "m.toml"
+    body = ('[channels.torque]\nsource = "EC1.EngReferenceTorque"\nunit = "N·m"\n')
+    m.write_text(f'dbc = ["{dbc}"]\n' + body, encoding="utf-8")
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "the recording has 2 message(s) of PGN 65251, from source address 0x00 (2)" in err
+    assert "j1939 = true" in err
+    m.write_text(f'dbc = ["{dbc}"]\nj1939 = true\n' + body, encoding="utf-8")
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 0
+    capsys.readouterr()

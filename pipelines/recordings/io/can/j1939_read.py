@@ -241,21 +241,23 @@ def empty_source_hint(dec: CanDecoder, name: str, frames: FrameTable,
             + ("by PGN (J1939)" if by_pgn else "by exact id (the DBC does not mark it J1939)"))
     mask, value = j1939.pgn_match_mask(pgn)
     rows = np.flatnonzero(ext & ((ids & np.uint32(mask)) == np.uint32(value)))
-    tp_n = 0
-    if info is not None and len(info.tp.messages):
+    carriers = ids[rows]
+    if info is not None and len(info.tp.messages):  # multi-packet messages of the PGN
         tids = np.asarray(info.tp.messages.arbitration_id, np.uint32)
-        tp_n = int(np.count_nonzero((tids & np.uint32(mask)) == np.uint32(value)))
-    if rows.size:
-        sas, counts = np.unique(ids[rows] & np.uint32(0xFF), return_counts=True)
-        text += (f"; the recording has {rows.size:,} frame(s) of PGN {pgn}, from source "
-                 "address " + ", ".join(f"0x{int(a):02X} ({int(c):,})"
-                                        for a, c in zip(sas, counts, strict=True)))
+        carriers = np.concatenate([carriers, tids[(tids & np.uint32(mask)) == np.uint32(value)]])
+    if carriers.size:
+        sas, counts = np.unique(carriers & np.uint32(0xFF), return_counts=True)
+        text += (f"; the recording has {carriers.size:,} "
+                 + ("frame(s)" if carriers.size == rows.size else "message(s)")
+                 + f" of PGN {pgn}, from source address "
+                 + ", ".join(f"0x{int(a):02X} ({int(c):,})"
+                             for a, c in zip(sas, counts, strict=True)))
         if not by_pgn and (sas != sa_dbc).any():
             other = int(sas[sas != sa_dbc][np.argmax(counts[sas != sa_dbc])])
             text += (f": mark the DBC J1939 (BA_ \"ProtocolType\" \"J1939\"; or "
                      f"VFrameFormat J1939PG on {mname}) or set j1939 = true in the channel "
                      f"map to match by PGN, or source_address = 0x{other:02X} on this channel")
-    elif tp_n == 0:
+    else:
         text += f"; no frame of the recording carries PGN {pgn}"
     if info is not None:
         lost = [p for p in info.tp.problems if p.pgn == pgn and not p.delivered]
