@@ -56,7 +56,10 @@ def register(subparsers: Any) -> None:
         "fatigue", help="rainflow counts, DEL and damage of a torque channel",
         description="Rainflow-count a shaft-torque channel (N·m) and write a JSON report.",
     )
-    p.add_argument("input", metavar="INPUT", help="signals table (.csv/.parquet) or recording")
+    from pipelines.cli._inputs import add_inputs
+
+    add_inputs(p, dest="input", metavar="INPUT",
+               what="signals table (.csv/.parquet/.mf4) or recording")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map of a CAN/MCAP recording (default: RECORDING.signals.toml "
                    "beside the recording)")
@@ -124,10 +127,14 @@ def run(args: argparse.Namespace) -> int:
 
     from ident import fatigue as F
     from pipelines.analyse import read
+    from pipelines.cli._inputs import channel_map, recording_of
     from pipelines.fatigue_files import FatigueInputError, load_sn_curve, miner_damage_of
     from pipelines.plots.fatigue import plot_fatigue
+    from pipelines.recordings.session import Session, count_mask
 
-    path = Path(args.input)
+    inp = recording_of(args, "input")
+    path = Path(str(inp))  # names it in messages
+    signals = channel_map(inp, args.signals) if isinstance(inp, Session) else args.signals
     try:
         ms = [float(v) for v in str(args.m).split(",") if v.strip()]
     except ValueError:
@@ -137,9 +144,12 @@ def run(args: argparse.Namespace) -> int:
     curve, dmg = load_sn_curve(args.sn) if args.sn else (None, {})
     from pipelines.cli._timezone import with_timezone
 
-    df, _ = read(path, with_timezone(path, args.signals, args.timezone), required=(),
+    df, _ = read(inp, with_timezone(str(inp), signals, args.timezone), required=(),
                  uniform=False)
     torque, time = _channel(df, args.channel, path)
+    keep = count_mask(df, args.channel)  # a session: one history, the files' gap rows out
+    if keep is not None:
+        torque, time = torque[keep], None if time is None else time[keep]
     # the channel's own start and end (NaN before it starts and after it stops on the
     # resampled grid: not gaps) are left out, as in the report; interior NaN follow --nan
     fin = np.flatnonzero(np.isfinite(torque))

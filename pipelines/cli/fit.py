@@ -28,7 +28,9 @@ def register(subparsers: Any) -> None:
         "element set by equation error (twist drift as a spline, gaps split), inertias and "
         "channel skew from the equations of motion, natural frequency with its 95 %% "
         "interval; exit 1 when the fit failed or is unreliable.")
-    p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or signal table")
+    from pipelines.cli._inputs import add_inputs
+
+    add_inputs(p, what="CAN/MCAP/MF4 recording or signal table")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (default: RECORDING.signals.toml beside the recording)")
     from pipelines.cli._timezone import add_timezone_option
@@ -122,10 +124,14 @@ def run(args: argparse.Namespace) -> int:
         if tau < 0:
             raise ConfigError(f"must be ≥ 0 s, found {tau:g}", field="--drift-knots")
         tau = tau or None
+    from pipelines.cli._inputs import channel_map, recording_of
     from pipelines.cli._timezone import with_timezone
+    from pipelines.recordings.session import Session
 
-    signals = with_timezone(args.recording, args.signals, args.timezone)
-    an = analyse(Path(args.recording), signals, driveline=driveline, model=args.model,
+    inp = recording_of(args)
+    signals = channel_map(inp, args.signals) if isinstance(inp, Session) else args.signals
+    signals = with_timezone(str(inp), signals, args.timezone)
+    an = analyse(inp, signals, driveline=driveline, model=args.model,
                  fatigue=False, raise_fit_errors=True, estimator=args.estimator,
                  params=_overrides(args.fix, args.bound), method=args.method,
                  operating_point=not args.no_operating_point, nan_policy=args.nan,

@@ -19,7 +19,9 @@ def register(subparsers: Any) -> None:
         description="Decode a recording through a channel map (signals.toml), convert to SI, "
         "refer to the p.t.o. shaft and resample onto a uniform grid; writes the table and "
         "an ingest report.")
-    p.add_argument("recording", metavar="RECORDING")
+    from pipelines.cli._inputs import add_inputs
+
+    add_inputs(p)
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (default: RECORDING.signals.toml beside the recording)")
     p.add_argument("--dbc", action="append", default=[], metavar="FILE",
@@ -103,19 +105,15 @@ def _import_numpy_with_one_blas_thread() -> None:
 def run(args: argparse.Namespace) -> int:
     """Ingest and write."""
     _import_numpy_with_one_blas_thread()
+    from pipelines.cli._inputs import channel_map, recording_of
     from pipelines.recordings.ingest import ingest
-    from pipelines.recordings.sidecar import sidecar_map
     from pipelines.recordings.signals import load_signal_map
 
-    signals = args.signals or sidecar_map(Path(args.recording))
-    if signals is None:
-        raise ConfigError(f"{args.recording}: no channel map: give --signals signals.toml or put "
-                          f"{Path(args.recording).name}.signals.toml beside it (see `ptoid "
-                          "init-signals`)", field="--signals")
-    smap = load_signal_map(signals)
+    inp = recording_of(args)
+    smap = load_signal_map(channel_map(inp, args.signals))
     if args.dbc:
         smap = smap.with_dbc(args.dbc)
-    res = ingest(args.recording, smap, salvage=args.salvage, rate_hz=args.rate,
+    res = ingest(inp, smap, salvage=args.salvage, rate_hz=args.rate,
                  timezone=args.timezone)
     out = Path(args.out)
     write_table(res, out)

@@ -22,7 +22,9 @@ def register(subparsers: Any) -> None:
         "report", help="HTML report of one recording: ingest, fit, fatigue, figures",
         description="Ingest, fit and rainflow-count one recording and write a self-contained "
         "report folder: report.html, result.json, cycles.csv, signals.parquet.")
-    p.add_argument("recording", metavar="RECORDING", help="CAN/MCAP recording or DAQ table")
+    from pipelines.cli._inputs import add_inputs
+
+    add_inputs(p, what="CAN/MCAP/MF4 recording or DAQ table")
     p.add_argument("--signals", metavar="MAP",
                    help="channel map (default: RECORDING.signals.toml beside the recording)")
     from pipelines.cli._timezone import add_timezone_option
@@ -54,19 +56,14 @@ def run(args: argparse.Namespace) -> int:
                           field="--m") from None
     if not ms:
         raise ConfigError("no Wöhler exponent given", field="--m")
-    from pathlib import Path
+    from pipelines.cli._inputs import channel_map, recording_of
 
-    from pipelines.recordings.sidecar import sidecar_map
-
-    signals = args.signals or sidecar_map(Path(args.recording))
-    if signals is None:
-        raise ConfigError(f"{args.recording}: no channel map: give --signals signals.toml or put "
-                          f"{Path(args.recording).name}.signals.toml beside it (see `ptoid "
-                          "init-signals`)", field="--signals")
+    inp = recording_of(args)
+    signals = channel_map(inp, args.signals)
     from pipelines.cli._timezone import with_timezone
 
-    signals = with_timezone(args.recording, signals, args.timezone)
-    res = make_report(args.recording, signals, args.out, driveline=args.driveline,
+    signals = with_timezone(str(inp), signals, args.timezone)
+    res = make_report(inp, signals, args.out, driveline=args.driveline,
                       model=args.model, sn=args.sn, m=ms,
                       operating_point=not args.no_operating_point)
     print(res.key_numbers())

@@ -604,3 +604,49 @@ def test_bare_dbc_multi_packet_message_gets_the_diagnostic(
     assert main(["ingest", str(rec), "--signals", str(m), "--out",
                  str(tmp_path / "o.parquet")]) == 0
     capsys.readouterr()
+
+
+def test_rts_cts_timers_and_session_ends(tmp_path: Path) -> None:
+    """J1939-21 timers of RTS/CTS (T2 after a CTS, T4 after a hold), a BAM superseded by the
+    next one, a BAM cut by the end of the recording, a BAM packet twice with other data."""
+    p = packets(payload(20, 11))  # 3 packets
+
+    def rts(t: float, sa: int, hold: float | None = None, cts_gap: float = 0.01
+            ) -> list[can.Message]:
+        out = [cm(t, sa, 0xF9, 16, 20, 0, 3, 3, 0xFEDA)]
+        if hold is not None:  # the receiver holds (0 packets), then clears
+            out.append(cm(t + 0.01, 0xF9, sa, 17, 0, 1, 0xFF, 0xFF, 0xFEDA))
+            t += hold
+        out.append(cm(t + 0.01, 0xF9, sa, 17, 3, 1, 0xFF, 0xFF, 0xFEDA))
+        t += 0.01 + cts_gap
+        out += [msg(t + 0.01 * k, ext(0xEB00, sa, 0xF9), p[k]) for k in range(3)]
+        out.append(cm(t + 0.04, 0xF9, sa, 19, 20, 0, 3, 0xFF, 0xFEDA))
+        return out
+
+    ms = (rts(0.0, 0x10, cts_gap=1.2)        # 1.2 s < T2 = 1.25 s: delivered
+          + rts(3.0, 0x11, cts_gap=1.3)      # > T2: timeout
+          + rts(6.0, 0x12, hold=1.0)         # hold 1.0 s < T4 = 1.05 s: delivered
+          + rts(9.0, 0x13, hold=1.1)         # > T4: timeout
+          + bam(12.0, 0x14, DM1, payload(20, 12), drop=(3,))[:-1]
+          + bam(12.4, 0x14, DM1, payload(20, 13))  # supersedes the first (packet 3 not sent)
+          + [msg(13.0, ext(0xEB00, 0x15), bytes([2, *range(7)])),
+             msg(13.05, ext(0xEB00, 0x15), bytes([2, *range(1, 8)]))]  # orphans
+          + bam(14.0, 0x16, DM1, payload(20, 14))[:2]  # the recording ends here
+          )
+    conflict = bam(13.5, 0x17, DM1, payload(20, 15), dup=(2,))
+    conflict[3] = msg(conflict[3].timestamp - T0, conflict[3].arbitration_id,
+                      bytes([2]) + b"\x00" * 7)
+    frames, _ = read_frames(write(tmp_path / "timers.blf", ms + conflict))
+    res = j1939_tp.reassemble(frames)
+    by_sa: dict[int, list[str]] = {}
+    for pr in res.problems:
+        by_sa.setdefault(pr.source_address, []).append(pr.kind)
+    assert sorted({int(i) & 0xFF for i in res.messages.arbitration_id}) == [0x10, 0x12, 0x14]
+    assert by_sa.get(0x10) is None and by_sa.get(0x12) is None
+    assert by_sa[0x11] == ["timeout"] and by_sa[0x13] == ["timeout"]
+    t2 = next(pr for pr in res.problems if pr.source_address == 0x11)
+    assert "limit 1.25 s" in t2.text and "after 0 of 3 packets" in t2.text
+    t4 = next(pr for pr in res.problems if pr.source_address == 0x13)
+    assert "limit 1.05 s" in t4.text
+    assert by_sa[0x14] == ["superseded"] and by_sa[0x15] == ["orphan"]
+    assert by_sa[0x16] == ["cut_by_end"] and by_sa[0x17] == ["conflicting_duplicate"]
