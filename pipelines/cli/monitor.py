@@ -200,18 +200,20 @@ def run(args: argparse.Namespace) -> int:
         return _run_replay(args, monitor)
     if args.follow is not None:
         return _run_follow(args, monitor)
-    channel = args.channel if args.channel is not None else default_channel(args.interface)
+    from pipelines.cli._bus import bus_setup
+
+    setup = bus_setup(args)
+    channel = setup.channel if setup.channel is not None else default_channel(args.interface)
     if channel is None:
         raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
-    from pipelines.cli._bus import bus_settings
-
-    bus = open_bus(args.interface, channel, **bus_settings(args))
+    bus = open_bus(args.interface, channel, **setup.kwargs)
     out = MonitorOutput(args.out, status_stream())
     attach_output(monitor, out)
     where = f"{args.interface}:{channel}"
     try:
         res = monitor_bus(bus, monitor, channel=channel, dead_after=args.dead_after,
-                          hint=dead_bus_hint(args.interface, channel))
+                          hint=dead_bus_hint(args.interface, channel) + "; "
+                          + setup.bitrate_note())
     except DeadBusError as exc:
         path = out.final(exc.result)  # type: ignore[attr-defined]
         print(f"ptoid monitor: error: {where}: {exc}" + (f"; result {path}" if path else ""),

@@ -41,9 +41,10 @@ def register(subparsers: Any) -> None:
         description="Send the frames of a CAN log (.blf .asc .log .trc .csv .mf4) to a "
                     "python-can bus, paced by their recorded times.")
     p.add_argument("recording", metavar="RECORDING")
-    p.add_argument("--interface", required=True,
+    p.add_argument("--interface",
                    help="python-can interface: socketcan, udp_multicast (reaches other "
-                   "processes), virtual (this process only)")
+                   "processes), virtual (this process only); default: --bus-config or "
+                   "python-can's CAN_INTERFACE / configuration file")
     p.add_argument("--channel",
                    help="bus channel, e.g. vcan0 (udp_multicast: a multicast group, default "
                    "python-can's)")
@@ -66,12 +67,18 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.recording)
     if not path.is_file():
         raise PtoidError(f"{path}: no such file")
-    channel = args.channel if args.channel is not None else default_channel(args.interface)
+    from pipelines.cli._bus import bus_setup
+
+    setup = bus_setup(args)
+    if setup.interface is None:
+        raise PtoidError("--interface: give the python-can interface (socketcan, "
+                         "udp_multicast, virtual), or set it in --bus-config FILE or "
+                         "python-can's CAN_INTERFACE")
+    args.interface = setup.interface
+    channel = setup.channel if setup.channel is not None else default_channel(args.interface)
     if channel is None:
         raise PtoidError(f"--channel: interface {args.interface} needs a channel (e.g. vcan0)")
-    from pipelines.cli._bus import bus_settings
-
-    bus = open_bus(args.interface, channel, **bus_settings(args))
+    bus = open_bus(args.interface, channel, **setup.kwargs)
     try:
         try:
             rep = replay(path, bus, rate=args.rate, loop=args.loop,
