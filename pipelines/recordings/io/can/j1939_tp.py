@@ -192,8 +192,7 @@ def reassemble(frames: FrameTable) -> TpResult:
         The delivered messages as frames and the problems (see the module docstring).
     """
     n = len(frames)
-    empty = FrameTable.empty(8, frames.source)
-    empty.channels = frames.channels
+    empty = _no_messages(frames)
     if n == 0:
         return TpResult(empty)
     ids = np.asarray(frames.arbitration_id, np.uint32)
@@ -540,6 +539,15 @@ def _pick(seq: np.ndarray, last: bool) -> np.ndarray:
     return idx
 
 
+def _no_messages(frames: FrameTable) -> FrameTable:
+    """An empty message table of the recording (dlc uint16 as for messages)."""
+    out = FrameTable.empty(8, frames.source)
+    out.channels = frames.channels
+    out.absolute = frames.absolute
+    out.dlc = out.dlc.astype(np.uint16)
+    return out
+
+
 def _assemble(frames: FrameTable, sess: np.ndarray, t: np.ndarray, key: np.ndarray,
               pgn: np.ndarray, size: np.ndarray, pk_sess: np.ndarray, pk_rows: np.ndarray,
               pk_seq: np.ndarray) -> FrameTable:
@@ -550,10 +558,7 @@ def _assemble(frames: FrameTable, sess: np.ndarray, t: np.ndarray, key: np.ndarr
     row, sequence number)."""
     m = sess.size
     if m == 0:
-        out = FrameTable.empty(8, frames.source)
-        out.channels = frames.channels
-        out.dlc = out.dlc.astype(np.uint16)
-        return out
+        return _no_messages(frames)
     width = max(8, int(size.max()))
     slot = np.full(int(sess.max()) + 1, -1, np.int64)
     slot[sess] = np.arange(m)
