@@ -118,7 +118,16 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     write_table(res, out)
     rep = Path(args.report) if args.report else out.with_name(out.stem + ".report.json")
-    rep.write_text(json.dumps(res.report.to_dict(), indent=1, default=str))
+    doc = res.report.to_dict()
+    session = res.attrs.get("session")
+    if session:  # the files of a session, in time order, with the gaps between them
+        doc["session"] = session
+    rep.write_text(json.dumps(doc, indent=1, default=str))
     print(res.report.summary())
+    for r in session or []:
+        gap = r["gap_before_s"]
+        print(f"  session file {Path(r['file']).name}: {r['start_s']:.6f}-{r['end_s']:.6f} s, "
+              f"{r['frames']:,} frames/messages"
+              + (f", {gap:+.6f} s after the previous one" if gap is not None else ""))
     print(f"wrote {out} and {rep}")
     return 0

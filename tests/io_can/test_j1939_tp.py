@@ -650,3 +650,24 @@ def test_rts_cts_timers_and_session_ends(tmp_path: Path) -> None:
     assert "limit 1.05 s" in t4.text
     assert by_sa[0x14] == ["superseded"] and by_sa[0x15] == ["orphan"]
     assert by_sa[0x16] == ["cut_by_end"] and by_sa[0x17] == ["conflicting_duplicate"]
+
+
+@pytest.mark.parametrize(("extra", "channel", "message"), [
+    ("", 'unit = "%"', "channels.speed_in.unit: unit '%' (percent of the engine's reference "
+                       "torque) is for torque channels"),
+    ("", "reference_torque = 2300", "channels.speed_in.reference_torque: reference_torque "
+                                    "belongs to a torque channel"),
+    ("j1939 = 1", "", "j1939: expected true or false, found 1"),
+])
+def test_map_keys_are_checked(extra: str, channel: str, message: str) -> None:
+    import tomllib
+
+    from pipelines.recordings.signals import signal_map_from_dict
+    from sim.errors import ConfigError
+
+    text = f'{extra}\n[channels.speed_in]\nsource = "EEC1.EngSpeed"\n{channel}\n'
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        signal_map_from_dict(tomllib.loads(text), source="m.toml")
+    bad = '[channels.drive_torque]\nsource = "E.P"\nunit = "%"\nreference_torque = -1\n'
+    with pytest.raises(ConfigError, match="reference_torque: expected a positive finite"):
+        signal_map_from_dict(tomllib.loads(bad), source="m.toml")
