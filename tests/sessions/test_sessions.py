@@ -177,6 +177,9 @@ def test_cli_ingest_and_fatigue_of_a_session(tmp_path: Path, messages: list, sma
     for c in ref.columns:
         np.testing.assert_array_equal(back[c].to_numpy(), ref[c].to_numpy(), err_msg=c)
     assert len(back.attrs["session"]) == 3
+    doc = json.loads((tmp_path / "s.report.json").read_text())
+    assert [Path(r["file"]).name for r in doc["session"]] == [p.name for p in pieces]
+    assert "session file run_002.blf" in capsys.readouterr().out
     j1, j2 = tmp_path / "f1.json", tmp_path / "f2.json"
     files = sorted(str(p) for p in folder.iterdir())
     assert main(["fatigue", *files, "--signals", str(smap), "--json", str(j1)]) == 0
