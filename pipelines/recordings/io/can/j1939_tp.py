@@ -274,8 +274,8 @@ def reassemble(frames: FrameTable) -> TpResult:
     same = np.zeros(ev_key.size, bool)
     same[has] = ev_key[open_pos[num[has]]] == ev_key[has]
     sid[same] = num[same]
-    # an abort's copy that lands on a session of another PGN is not that session's
-    # control frames of another PGN are not that session's
+    # control frames of another PGN are not that session's (an abort's reversed copy
+    # landing on the other direction's session, a late CTS)
     mism = (ev_kind != _DT) & (ev_kind != _OPEN) & (sid >= 0)
     mism[mism] = ev_carried[mism] != ev_carried[open_pos[sid[mism]]]
     sid[mism] = -1
