@@ -1,0 +1,125 @@
+"""The harness of the hostile-input corpus: run ``ptoid`` from process start under a memory
+budget, measure the peak RSS of the process tree, and snapshot folders before and after.
+
+* :func:`run_cli` starts ``python -m pipelines.cli.main ARGS`` with ``PTOID_MEMORY_BUDGET``
+  set and waits for it with ``os.wait4``: the kernel's account of that child, its peak RSS
+  including the worker processes it waited for (a batch's pool), not of earlier children.
+* :func:`snapshot` hashes every file under a folder; :func:`changed` lists what differs.
+* :func:`assert_clean_error` checks a one-line message without a traceback.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO / "data" / "synthetic"
+DBC = REPO / "data" / "dbc"
+#: the budget every case runs under, and the peak the process tree must stay below
+BUDGET = "1GiB"
+BUDGET_MB = 1024
+
+
+@dataclass
+class Run:
+    """A finished ``ptoid`` process."""
+
+    args: list[str]
+    rc: int
+    stdout: str
+    stderr: str
+    peak_mb: float
+
+    @property
+    def lines(self) -> list[str]:
+        """Non-empty stderr lines."""
+        return [x for x in self.stderr.splitlines() if x.strip()]
+
+
+def run_cli(args: list[str], tmp: Path, *, env: dict[str, str] | None = None,
+            timeout: float = 120.0) -> Run:
+    """Run ``ptoid ARGS`` in a fresh process (cwd ``tmp``) under :data:`BUDGET`."""
+    full = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PTOID_MEMORY_BUDGET=BUDGET,
+                PYTHONPATH=str(REPO))
+    full.pop("PTOID_MEMORY_BUDGET_SOURCE", None)
+    full.update(env or {})
+    with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe:
+        proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli.main", *args],
+                                cwd=tmp, env=full, stdout=fo, stderr=fe)
+        timer = threading.Timer(timeout, proc.kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+        finally:
+            timer.cancel()
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        fo.seek(0)
+        fe.seek(0)
+        run = Run(list(args), proc.returncode, fo.read(), fe.read(), usage.ru_maxrss / 1024)
+    assert run.rc != -9 or timeout <= 0, f"{args}: killed after {timeout} s (a hang)"
+    return run
+
+
+def snapshot(root: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``root`` (relative paths), folders as ``"<dir>"``."""
+    out: dict[str, str] = {}
+    for p in sorted(root.rglob("*")):
+        rel = str(p.relative_to(root))
+        if p.is_dir():
+            out[rel] = "<dir>"
+        elif p.is_file():
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+def changed(before: dict[str, str], after: dict[str, str]) -> list[str]:
+    """Paths added, removed or changed between two snapshots."""
+    return sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+
+
+def assert_clean_error(run: Run, command: str, *fragments: str, rc: int = 2) -> str:
+    """Exit code ``rc``, no traceback, one line ``ptoid COMMAND: error: ...`` holding every
+    fragment; returns the line."""
+    assert run.rc == rc, (run.rc, run.stderr[-2000:])
+    assert "Traceback" not in run.stderr and "Traceback" not in run.stdout, run.stderr
+    assert len(run.lines) == 1, run.lines
+    line = run.lines[0]
+    assert line.startswith(f"ptoid {command}: error: "), line
+    for f in fragments:
+        assert f in line, (f, line)
+    return line
+
+
+def assert_bounded(run: Run) -> None:
+    """The process tree's peak RSS stayed under the budget."""
+    assert run.peak_mb < BUDGET_MB, f"{run.args}: peak {run.peak_mb:.0f} MB"
+
+
+def channel_map(dest: Path, name: str = "backlash.blf") -> Path:
+    """A committed recording's channel map with its DBC path made absolute."""
+    text = (DATA / f"{name}.signals.toml").read_text(encoding="utf-8").replace(
+        "../dbc/", str(DBC) + "/")
+    p = dest / "map.toml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def load_test_module(rel: str, name: str) -> ModuleType:
+    """Another test folder's helper module (reused, not copied), e.g. the batch data."""
+    spec = importlib.util.spec_from_file_location(name, REPO / "tests" / rel)
+    assert spec is not None and spec.loader is not None
+    mod = sys.modules.get(name)
+    if mod is None:
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return mod
