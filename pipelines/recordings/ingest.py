@@ -81,9 +81,17 @@ def recording_kind(path: str | os.PathLike[str]) -> str:
         return "table"
     if suffix in TABLE_SUFFIXES:
         return "table"
+    from pipelines.recordings.io.can.pycan import python_can_suffixes
+
+    theirs = python_can_suffixes()
+    if suffix in theirs:  # python-can's own reader, or a plugin's
+        return "can"
+    extra = sorted(set(theirs) - set(CAN_SUFFIXES) - {".csv"})
     raise RecordingError(
         f"No read support for unknown log format {suffix or p.name!r} (file {p}); supported: "
-        f"{', '.join(CAN_SUFFIXES + MCAP_SUFFIXES + TABLE_SUFFIXES)} (also .gz)")
+        f"{', '.join(CAN_SUFFIXES + MCAP_SUFFIXES + TABLE_SUFFIXES)} (also .gz)"
+        + (f"; through python-can: {', '.join(extra)}" if extra else "")
+        + " (python-can reader plugins add more)")
 
 
 @dataclass
@@ -145,6 +153,9 @@ class IngestReport:
                  + (f", start {self.start_time_utc}" if self.start_time_utc else "")
                  + (f" ({self.clock['timezone']}, UTC{self.clock['utc_offset']})"
                     if self.clock.get("timezone") else "")]
+        if r.reader.startswith("python-can"):
+            lines.append(f"  read with {r.reader} through can.LogReader (no ptoid reader for "
+                         "this format: python-can's speed)")
         if r.garbled:
             lines.append(f"  {len(r.garbled)} garbled line(s)/record(s), first at "
                          f"{r.garbled[0][0]}: {r.garbled[0][1]!r}")

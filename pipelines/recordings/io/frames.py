@@ -189,6 +189,9 @@ class ReadReport:
         Description of corruption met (bad CRC, decompression error...), "" if none.
     start_time_ns : int or None
         Absolute UTC start time of the recording in ns, when the file states one.
+    reader : str
+        The reader that read the file (``ptoid BLF``, ``python-can SqliteReader
+        (can.io.sqlite)`` for a format only python-can or one of its plugins reads).
     """
 
     source: str
@@ -198,6 +201,7 @@ class ReadReport:
     truncated_at: int | None = None
     damage: str = ""
     start_time_ns: int | None = None
+    reader: str = ""
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form."""
@@ -205,7 +209,8 @@ class ReadReport:
                 "skipped_lines": self.skipped_lines,
                 "garbled": [list(g) for g in self.garbled[:100]],
                 "garbled_count": len(self.garbled), "truncated_at": self.truncated_at,
-                "damage": self.damage, "start_time_ns": self.start_time_ns}
+                "damage": self.damage, "start_time_ns": self.start_time_ns,
+                "reader": self.reader}
 
 
 from sim.errors import PtoidError  # noqa: E402

@@ -58,7 +58,7 @@ class CanLogReader:
             raise RecordingError(f"{self.path}: no such file")
         self.chunk_frames = int(chunk_frames)
         self.salvage = bool(salvage)
-        self.report = ReadReport(source=self.path)
+        self.report = ReadReport(source=self.path, reader=f"ptoid {self.format_name}")
         self.absolute = False
         self._names: list[str] = []
         self._index: dict[object, int] = {}

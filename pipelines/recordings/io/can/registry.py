@@ -6,7 +6,11 @@
 >>> reader.report                                                  # doctest: +SKIP
 
 The suffix decides the format, as in python-can's ``LogReader``; ``X.gz`` is read as ``X``
-through gzip (byte offsets in reports are then offsets in the decompressed stream).
+through gzip (byte offsets in reports are then offsets in the decompressed stream). A suffix
+without a ptoid reader that python-can reads (its own ``.db``, or a reader plugin of an
+installed package) goes through ``can.LogReader``
+(:class:`~pipelines.recordings.io.can.pycan.PythonCanReader`); the report's ``reader`` names
+which reader read the file.
 """
 
 from __future__ import annotations
@@ -53,9 +57,18 @@ def reader_class(path: str | os.PathLike[str]) -> type[CanLogReader]:
         key = suffix if suffix in READERS else None
         shown = suffix
     if key is None:
+        from .pycan import PythonCanReader, python_can_suffixes
+
+        theirs = python_can_suffixes()
+        inner = shown.removesuffix(".gz")
+        if inner in theirs and inner not in READERS:  # X, X.gz: python-can's or a plugin's
+            return PythonCanReader
+        extra = sorted(set(theirs) - set(READERS))
         raise RecordingError(
             f'No read support for unknown log format "{shown}" (file {os.fspath(path)}); '
-            f"supported: {', '.join(SUPPORTED_SUFFIXES)}")
+            f"supported: {', '.join(SUPPORTED_SUFFIXES)}"
+            + (f", and through python-can: {', '.join(extra)}" if extra else "")
+            + " (python-can reader plugins add more)")
     module, name = READERS[key]
     cls: type[CanLogReader] = getattr(import_module(module), name)
     return cls
