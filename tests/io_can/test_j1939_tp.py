@@ -111,20 +111,43 @@ def write(path: Path, messages: list[can.Message]) -> Path:
 
 def reference(messages: list[can.Message]) -> tuple[list[tuple[float, int, int, bytes]],
                                                      set[tuple[str, int, int]]]:
-    """Plain-Python, frame-by-frame reassembly: delivered (time s, SA, PGN, payload) and
-    the problem kinds (kind, SA, PGN) it can tell: abort, timeout, missing, out_of_order,
-    duplicate."""
+    """Plain-Python, frame-by-frame reassembly: delivered (time of the last packet used, SA,
+    PGN, payload) and the problem kinds (kind, SA, PGN) it can tell: abort, timeout,
+    missing, superseded, cut_by_end, and for delivered messages out_of_order and duplicate
+    (a lost message is reported by why it was lost). A BAM is complete with its
+    last missing packet; an RTS/CTS transfer at its acknowledgement (or an abort, or its end,
+    when every packet is in), the last copy of a packet sent again used."""
     sessions: dict[tuple[object, int, int], dict[str, object]] = {}
     out: list[tuple[float, int, int, bytes]] = []
     probs: set[tuple[str, int, int]] = set()
+    end = max(m.timestamp for m in messages)
 
-    def finish(s: dict[str, object]) -> None:
+    def deliver(s: dict[str, object]) -> None:
         pk = s["pk"]
         assert isinstance(pk, dict)
+        data = b"".join(pk[k] for k in range(1, len(pk) + 1))[:s["size"]]  # type: ignore[misc,index]
+        out.append((s["last_dt"], s["sa"], s["pgn"], data))  # type: ignore[arg-type]
+        probs.update(s["notes"])  # type: ignore[arg-type]
+        s["state"] = "done"
+
+    def complete(s: dict[str, object]) -> bool:
+        return len(s["pk"]) == s["n"]  # type: ignore[arg-type]
+
+    def finish(s: dict[str, object], at: float | None) -> None:
+        """An open session closes: at a new announcement (``at``) or at the end."""
+        pk = s["pk"]
+        assert isinstance(pk, dict)
+        if s["state"] == "open" and complete(s):  # RTS/CTS without its acknowledgement
+            deliver(s)
         if s["state"] == "open":
-            n = s["n"]
-            if pk and max(pk) == n:
-                probs.add(("missing", s["sa"], s["pgn"]))  # type: ignore[arg-type]
+            stop = end if at is None else at
+            if pk and max(pk) == s["n"]:
+                kind = "missing"
+            elif stop - s["last_dt"] > 0.75:  # type: ignore[operator]
+                kind = "timeout"
+            else:
+                kind = "superseded" if at is not None else "cut_by_end"
+            probs.add((kind, s["sa"], s["pgn"]))  # type: ignore[arg-type]
         s["state"] = "closed"
 
     for m in messages:
@@ -137,20 +160,27 @@ def reference(messages: list[can.Message]) -> tuple[list[tuple[float, int, int, 
             if ctrl in (16, 32):
                 old = sessions.get((m.channel, sa, ps))
                 if old is not None:
-                    finish(old)
+                    finish(old, t)
                 sessions[(m.channel, sa, ps)] = {
                     "pgn": pgn, "size": d[1] | d[2] << 8, "n": d[3], "pk": {}, "last": t,
-                    "state": "open", "sa": sa, "bam": ctrl == 32, "maxq": 0}
-            elif ctrl == 17:
+                    "last_dt": t, "state": "open", "sa": sa, "bam": ctrl == 32, "maxq": 0,
+                    "notes": set()}  # packet oddities: reported with the message
+            elif ctrl in (17, 19):
                 s = sessions.get((m.channel, ps, sa))
-                if s is not None:
+                if s is not None and s["pgn"] == pgn:
                     s["last"] = t
+                    if ctrl == 19 and s["state"] == "open" and complete(s):
+                        deliver(s)
             elif ctrl == 255:
                 for key in ((m.channel, sa, ps), (m.channel, ps, sa)):
                     s = sessions.get(key)
-                    if s is not None and s["pgn"] == pgn and s["state"] == "open":
-                        s["state"] = "aborted"
+                    if s is not None and s["pgn"] == pgn and s["state"] in ("open", "done"):
+                        if s["state"] == "open" and complete(s):
+                            deliver(s)  # every packet was on the bus before the abort
+                        elif s["state"] == "open":
+                            s["state"] = "aborted"
                         probs.add(("abort", s["sa"], pgn))  # type: ignore[arg-type]
+                        break
         elif pf == 0xEB:
             s = sessions.get((m.channel, sa, ps))
             if s is None or s["state"] != "open":
@@ -161,25 +191,24 @@ def reference(messages: list[can.Message]) -> tuple[list[tuple[float, int, int, 
                 s["state"] = "timeout"
                 probs.add(("timeout", sa, s["pgn"]))  # type: ignore[arg-type]
                 continue
-            s["last"] = t
+            s["last"] = s["last_dt"] = t
             q = d[0]
             pk = s["pk"]
             assert isinstance(pk, dict)
+            notes = s["notes"]
+            assert isinstance(notes, set)
             if q in pk:
-                probs.add(("duplicate", sa, s["pgn"]))  # type: ignore[arg-type]
+                notes.add(("duplicate", sa, s["pgn"]))
                 if s["bam"]:
                     continue
             elif q < s["maxq"]:  # type: ignore[operator]
-                probs.add(("out_of_order", sa, s["pgn"]))  # type: ignore[arg-type]
+                notes.add(("out_of_order", sa, s["pgn"]))
             s["maxq"] = max(q, s["maxq"])  # type: ignore[call-overload]
-            pk[q] = d[1:8]
-            if len(pk) == s["n"]:
-                data = b"".join(pk[k] for k in range(1, len(pk) + 1))[:s["size"]]  # type: ignore[misc,index]
-                out.append((t, sa, s["pgn"], data))  # type: ignore[arg-type]
-                s["state"] = "done"
+            pk[q] = d[1:8]  # RTS/CTS: a packet sent again replaces the first copy
+            if s["bam"] and complete(s):  # RTS/CTS: at the acknowledgement
+                deliver(s)
     for s in sessions.values():
-        if s["state"] == "open":
-            finish(s)
+        finish(s, None)
     return sorted(out), probs
 
 
@@ -193,7 +222,8 @@ def ours(path: Path) -> tuple[list[tuple[float, int, int, bytes]], set[tuple[str
         pgn = (int(m.arbitration_id[k]) >> 8) & 0x3FFFF
         got.append((round(int(m.timestamp[k]) / 1e9 - 0, 6), int(m.arbitration_id[k]) & 0xFF,
                     pgn, bytes(m.data[k, :int(m.dlc[k])])))
-    kinds = {"abort", "timeout", "missing", "out_of_order", "duplicate", "retransmitted"}
+    kinds = {"abort", "timeout", "missing", "out_of_order", "duplicate", "retransmitted",
+             "superseded", "cut_by_end"}
     probs = {("duplicate" if p.kind == "retransmitted" else p.kind, p.source_address,
               int(p.pgn)) for p in res.problems if p.kind in kinds and p.pgn is not None}
     return sorted(got), probs, res
@@ -246,21 +276,23 @@ def test_bam_and_rts_cts_with_abort_timeout_and_disorder(tmp_path: Path, suffix:
     assert {int(i) >> 26 for i in m.arbitration_id} == {j1939_tp.MESSAGE_PRIORITY}
 
 
-def test_random_sessions_agree_with_the_reference(tmp_path: Path) -> None:
-    """Forty random sessions (senders, sizes, lost/doubled/swapped packets, stalls, aborts,
-    interleaved) give the messages of the per-frame reference, byte for byte."""
-    rng = np.random.default_rng(42)
+@pytest.mark.parametrize("seed", [42, 3, 120, 777])
+def test_random_sessions_agree_with_the_reference(tmp_path: Path, seed: int) -> None:
+    """Thirty random sessions (senders, sizes; BAMs with a lost, doubled or swapped packet or
+    a stall; RTS/CTS with aborts, packets asked for again, no acknowledgement; interleaved,
+    back to back) give the messages of the per-frame reference byte for byte, and the same
+    problems. (300 seeds agreed when this was written.)"""
+    rng = np.random.default_rng(seed)
     ms: list[can.Message] = []
     busy: dict[int, float] = {}
-    for k in range(40):
-        sa = int(rng.choice([0x00, 0x03, 0x0B, 0x21]))
-        t = max(busy.get(sa, 0.0), float(rng.uniform(0, 20)))
-        size = int(rng.integers(9, 120))
-        data = payload(size, 100 + k)
+    for k in range(30):
+        sa = int(rng.choice([0x00, 0x03, 0x0B]))
+        t = max(busy.get(sa, 0.0), float(rng.uniform(0, 15)))
+        size = int(rng.integers(9, 80))
+        data = payload(size, seed * 100 + k)
         n = -(-size // 7)
-        pgn = int(rng.choice([EC1, DM1, 0xFEDA, 0xFEEB]))
-        roll = rng.random()
-        if roll < 0.6:
+        pgn = int(rng.choice([EC1, DM1, 0xFEDA]))
+        if rng.random() < 0.6:
             order = list(range(1, n + 1))
             drop: tuple[int, ...] = ()
             dup: tuple[int, ...] = ()
@@ -274,24 +306,26 @@ def test_random_sessions_agree_with_the_reference(tmp_path: Path) -> None:
             elif r2 < 0.45:
                 dup = (int(rng.integers(1, n + 1)),)
             elif r2 < 0.55 and n > 1:
-                stall = (int(rng.integers(2, n + 1)), 0.9)
+                stall = (int(rng.integers(2, n + 1)), float(rng.choice([0.5, 0.9])))
             part = bam(t, sa, pgn, data, gap=float(rng.uniform(0.01, 0.15)), order=order,
                        drop=drop, dup=dup, stall=stall)
         else:
             part = rts_cts(t, sa, 0xF9, pgn, data, block=int(rng.integers(1, 8)),
                            abort_after=int(rng.integers(1, n + 1)) if rng.random() < 0.2
-                           else None)
-        busy[sa] = part[-1].timestamp - T0 + 1.0
+                           else None,
+                           resend=int(rng.integers(1, n + 1)) if rng.random() < 0.2 else None,
+                           ack=bool(rng.random() < 0.9))
+        busy[sa] = part[-1].timestamp - T0 + float(rng.choice([0.05, 1.0]))
         ms += part
     path = write(tmp_path / "random.blf", ms)
-    want, _ = reference(list(can.LogReader(str(path))))
-    got, _, res = ours(path)
-    assert len(want) > 20
+    want, want_p = reference(list(can.LogReader(str(path))))
+    got, got_p, res = ours(path)
+    assert len(want) > 15
     assert got == want
-    assert len(res.messages) == len(want)
+    assert got_p == want_p
     # both paths ran: clean BAMs (checked all at once) and sessions checked one by one
-    troubled = {(p.source_address, p.pgn) for p in res.problems}
-    assert len(res.problems) > 5 and len(want) > len(troubled)
+    assert len(res.problems) > 5 and len(res.messages) > len(
+        {(p.source_address, p.pgn, p.time_ns) for p in res.problems if p.delivered})
 
 
 def test_orphans_and_bad_announcements_are_reported(tmp_path: Path) -> None:

@@ -23,7 +23,8 @@ a timeout (the receiver drops the message), a gap of 200 ms to T1 is reported (`
 the message kept. Gaps below 50 ms are not reported (many ECUs send BAM packets 10 ms apart,
 and ISO 11783-3 receivers accept them).
 
-What is reported (:class:`TpProblem`, never patched silently): aborts (with the reason),
+What is reported (:class:`TpProblem`, never patched silently): aborts (with the reason;
+after the last packet the message is kept, the data being the sender's),
 timeouts, missing packets, packets out of order (the message is still put together by the
 sequence numbers, which are unambiguous: ``delivered`` True), duplicate packets (identical
 copies kept once; different copies in a BAM drop the message; in RTS/CTS the later copy wins,
@@ -43,6 +44,7 @@ longest message. It decodes through the DBC like any frame
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -402,17 +404,26 @@ def _check_session(s: _Session, frames: FrameTable, problems: list[TpProblem],
     is_dt = kind == _DT
 
     def seen_before(j: int) -> int:
-        return int(np.unique(s.seq[:j][is_dt[:j]]).size)
+        q = s.seq[:j][is_dt[:j]]
+        return int(np.unique(q[(q >= 1) & (q <= s.packets)]).size)
 
     aborts = np.flatnonzero(kind == _ABORT)
     if aborts.size:
         j = int(aborts[0])
         reason = int(s.count[j])
         sender = int(frames.arbitration_id[s.rows[j]]) & 0xFF
-        report("abort", f"aborted by 0x{sender:02X} at {_at(t[j] - t0)} (reason {reason}: "
-               f"{ABORT_REASONS.get(reason, 'reserved')}) after {seen_before(j)} of "
-               f"{s.packets} packets: not delivered", int(t[j]))
-        return None
+        what = (f"aborted by 0x{sender:02X} at {_at(t[j] - t0)} (reason {reason}: "
+                f"{ABORT_REASONS.get(reason, 'reserved')}) after {seen_before(j)} of "
+                f"{s.packets} packets")
+        if seen_before(j) < s.packets:
+            report("abort", f"{what}: not delivered", int(t[j]))
+            return None
+        # every packet was on the bus before the abort: the data is the sender's
+        report("abort", f"{what}, the data complete: delivered", int(t[j]), True)
+        s = dataclasses.replace(s, kind=kind[:j], t=t[:j], rows=s.rows[:j], seq=s.seq[:j],
+                                count=s.count[:j], carried=s.carried[:j])
+        kind, t = s.kind, s.t
+        is_dt = kind == _DT
     # time limits between consecutive events of the session (J1939-21)
     prev, cur = kind[:-1], kind[1:]
     gap = np.diff(t)
