@@ -107,13 +107,17 @@ class ChannelReport:
     not_available: int = 0
     errors: int = 0
     source_addresses: list[int] = field(default_factory=list)
+    #: N·m at the engine that 100 % of a percent torque was taken as (map or EC1)
+    reference_torque_Nm: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {"channel": self.channel, "source": self.source, "unit": self.unit,
                 "factor_to_si": self.factor, **self.times, "valid_share": self.valid_share,
                 "not_available": self.not_available, "errors": self.errors,
-                "source_addresses": self.source_addresses}
+                "source_addresses": self.source_addresses,
+                **({"reference_torque_Nm": self.reference_torque_Nm}
+                   if self.reference_torque_Nm is not None else {})}
 
 
 @dataclass
@@ -172,7 +176,8 @@ class IngestReport:
                 + (f", {t['duplicates']} duplicate times" if t["duplicates"] else "")
                 + (f", {t['clock_jumps']} clock jumps" if t["clock_jumps"] else "")
                 + (f", {c.not_available} not available" if c.not_available else "")
-                + (f", {c.errors} error values" if c.errors else ""))
+                + (f", {c.errors} error values" if c.errors else "")
+                + (f", 100 % = {c.reference_torque_Nm:g} N·m" if c.reference_torque_Nm else ""))
         if self.unknown:
             n = sum(self.unknown.values())
             lines.append(f"  {n:,} frames of {len(self.unknown)} id(s) not in the DBC")
@@ -356,6 +361,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)
         shift_ns = _wall_clock_shift(p, kind, smap, rep, warnings)
     prepared: list[_Prepared] = []
+    references: dict[str, float] = {}  # percent torques: the reference used, N·m
     # the channels of one CAN message share their time array, hence its checks
     checked: list[tuple[np.ndarray, TimeCheck]] = []
     for ch in smap.channels.values():
@@ -398,6 +404,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
                                              else [ch.source_address], j19, smap.source)
             if note:
                 warnings.append(note)
+            references[ch.name] = ch.reference_torque or ref
         factor = ch.si_factor(s.unit, reference_torque=ref)
         checks = next((c for tc, c in checked if tc is t), None)
         if checks is None:
@@ -484,6 +491,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
     attrs = {"source": str(p), "rate_hz": float(rate), "start_time_utc": start_abs,
              "start_time_ns": int(t_start), "timezone": clock["timezone"],
              "utc_offset": clock["utc_offset"], "clock": clock["clock"]}
+    for c in reports:
+        c.reference_torque_Nm = references.get(c.channel)
     report = IngestReport(str(p), kind, rep, reports, float(rate), n, start_abs, unknown,
                           warnings, clock=clock)
     if j19:

@@ -487,6 +487,7 @@ def test_ingest_drive_torque_from_percent_and_ec1(tmp_path: Path,
     rep = json.loads((tmp_path / "o.report.json").read_text())
     j = rep["j1939"]
     assert j["reference_torque_Nm"] == {"0x00": [2300.0]}
+    assert rep["channels"][0]["reference_torque_Nm"] == 2300.0
     assert j["transport"]["sessions"] == 6 and j["transport"]["problem_count"] == 0
     want = dm1_reference(list(can.LogReader(str(rec))))
     got = {(f["source_address"], f["spn"], f["fmi"]): f for f in j["dm1"]}
@@ -503,6 +504,7 @@ def test_ingest_drive_torque_from_percent_and_ec1(tmp_path: Path,
     assert got[(0, 110, 0)]["max_occurrence_count"] == 4
     text = capsys.readouterr().out
     assert "DM1 from 0x00: SPN 110 FMI 0, OC 4" in text and "6 session(s) (6 BAM" in text
+    assert "100 % = 2300 N·m" in text
 
 
 def test_reference_torque_from_the_map_or_a_one_line_error(
