@@ -76,7 +76,8 @@ def engine_reference_torques(parts: Sequence[FrameTable]) -> dict[int, list[floa
         if len(f) == 0 or f.data.shape[1] < EC1_REFERENCE_BYTE + 2:
             continue
         ids = np.asarray(f.arbitration_id, np.uint32)
-        rows = np.flatnonzero(np.asarray(f.is_extended, bool)
+        rows = np.flatnonzero(np.asarray(f.is_extended, bool) & ~np.asarray(f.is_remote, bool)
+                              & ~np.asarray(f.is_error, bool)
                               & (((ids >> np.uint32(8)) & np.uint32(0x3FFFF)) == EC1_PGN)
                               & (f.dlc >= EC1_REFERENCE_BYTE + 2))
         if rows.size == 0:
