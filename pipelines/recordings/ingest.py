@@ -354,8 +354,9 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         smap = dataclasses.replace(smap, timezone=check_zone(timezone))
     warnings: list[str] = []
     if isinstance(path, Session):  # split files: each read alone, stitched in time order
-        kind, shift_ns = path.kind, 0
-        series, rep, unknown, absolute, hints, j19 = path.read_sources(smap, salvage, warnings)
+        kind, shift_ns = path.kind(recording_kind), 0
+        series, rep, unknown, absolute, hints, j19 = path.read_sources(
+            smap, salvage, warnings, _read_sources, _wall_clock_shift, kind)
     else:
         kind = recording_kind(p)
         series, rep, unknown, absolute, hints, j19 = _read_sources(p, kind, smap, salvage)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import datetime as dt
 import glob
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -141,12 +142,10 @@ class Session:
     def __str__(self) -> str:
         return self.__fspath__()
 
-    @property
-    def kind(self) -> str:
-        """The files' common kind ("can", "mcap" or "table")."""
-        from pipelines.recordings.ingest import recording_kind
-
-        kinds = {f: recording_kind(f) for f in self.files}
+    def kind(self, kind_of: Callable[[Path], str]) -> str:
+        """The files' common kind ("can", "mcap" or "table"), each told by ``kind_of``
+        (:func:`pipelines.recordings.ingest.recording_kind`)."""
+        kinds = {f: kind_of(f) for f in self.files}
         if len(set(kinds.values())) > 1:
             raise RecordingError(f"{self}: the files of a session must be of one kind; found "
                                  + ", ".join(f"{f.name}: {k}" for f, k in kinds.items()))
@@ -163,14 +162,18 @@ class Session:
                 return Path(side)
         return None
 
-    def read_sources(self, smap: SignalMap, salvage: bool, warnings: list[str]
+    def read_sources(self, smap: SignalMap, salvage: bool, warnings: list[str],
+                     read: Callable[..., Any], wall_clock_shift: Callable[..., int], kind: str
                      ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool,
                                 dict[str, str], Any]:
         """Read every file alone and stitch the mapped sources in time order.
 
-        Returns what :func:`pipelines.recordings.ingest._read_sources` returns for one file
-        (series on the absolute UTC clock, the wall-clock zone applied per file), and
-        appends the session's warnings (gaps, trimmed overlaps) to ``warnings``.
+        ``read`` and ``wall_clock_shift`` are the ingest step's reader of one file and its
+        zone shift (:func:`pipelines.recordings.ingest._read_sources`,
+        ``_wall_clock_shift``: handed in, so that this module does not import the ingest
+        step, which imports it). Returns what ``read`` returns for one file (series on the
+        absolute UTC clock, the wall-clock zone applied per file), and appends the session's
+        warnings (gaps, trimmed overlaps) to ``warnings``.
 
         Raises
         ------
@@ -178,20 +181,17 @@ class Session:
             A file without an absolute start time, files that overlap (unless ``salvage``),
             a source whose unit differs between files.
         """
-        from pipelines.recordings.ingest import _read_sources, _wall_clock_shift
-
-        kind = self.kind
         names = smap.sources
         parts: list[_Part] = []
         zone_warned = False
         for f in self.files:
-            series, rep, unknown, absolute, hints, j19 = _read_sources(f, kind, smap, salvage)
+            series, rep, unknown, absolute, hints, j19 = read(f, kind, smap, salvage)
             if not absolute:
                 raise RecordingError(
                     f"{f}: states no absolute start time; the files of a session are put in "
                     "time order by their starts (a table needs date-times in its time column)")
             w: list[str] = []
-            shift = _wall_clock_shift(f, kind, smap, rep, w)
+            shift = wall_clock_shift(f, kind, smap, rep, w)
             if w and not zone_warned:
                 warnings.extend(w)
                 zone_warned = True

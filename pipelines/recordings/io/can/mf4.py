@@ -54,7 +54,8 @@ def open_mdf(path: str) -> Any:
             f"{path}: reading .mf4 needs the optional extra: pip install "
             f"'ptoid[mf4]' (asammdf)") from None
     try:
-        return asammdf.MDF(path, process_bus_logging=False)  # its id map: not needed
+        # without its bus-logging id map (every id of the file, read at open): not needed
+        return asammdf.MDF(path, process_bus_logging=False)  # type: ignore[call-arg]
     except Exception as exc:  # asammdf raises many types on damaged files
         what = f"{type(exc).__name__}: {exc}"
     _collect_quietly()  # out of the except block: the traceback no longer holds the object
