@@ -620,6 +620,16 @@ def test_html_report_shows_the_dm1_faults(tmp_path: Path) -> None:
     assert row in page and "<td>MIL, amber warning</td>" in page
     assert "1 session(s) (1 BAM, 0 RTS/CTS), 1 message(s) reassembled" in page
     assert [f["spn"] for f in res.ingest.j1939["dm1"]] == [110, 190]
+    chromium = Path("/usr/bin/chromium")
+    if chromium.exists():  # the page's own layout check (report/html.py SCRIPT) with the table
+        import subprocess
+
+        dom = subprocess.run(
+            [str(chromium), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+             f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
+             "--dump-dom", (tmp_path / "r" / "report.html").resolve().as_uri()],
+            capture_output=True, text=True, timeout=180, check=False)
+        assert 'data-layout="ok"' in dom.stdout, dom.stderr[-2000:]
 
 
 def test_bare_dbc_multi_packet_message_gets_the_diagnostic(
