@@ -105,7 +105,17 @@ def test_timezone_option_overrides_the_map_and_bad_zone_is_one_line(
     assert "Traceback" not in err and len(err.splitlines()) == 1
 
 
-def test_report_shows_the_zone(canoe_blf: tuple[Path, Path], tmp_path: Path) -> None:
+#: a valid 1x1 PNG: the figures are tested elsewhere, drawing them is 3/4 of a report's time
+TINY_PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
+                         "1f15c4890000000d49444154789c63f8ffff3f0005fe02fea7d6a4a800"
+                         "00000049454e44ae426082")
+
+
+def test_report_shows_the_zone(canoe_blf: tuple[Path, Path], tmp_path: Path,
+                               monkeypatch: pytest.MonkeyPatch) -> None:
+    from pipelines.plots import report as figures
+
+    monkeypatch.setattr(figures, "to_png", lambda fig: TINY_PNG)
     rec, smap = canoe_blf
     shutil.copy(smap, tmp_path / smap.name)
     out = tmp_path / "rep"
