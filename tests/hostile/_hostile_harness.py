@@ -2,8 +2,12 @@
 budget, measure the peak RSS of the process tree, and snapshot folders before and after.
 
 * :func:`run_cli` starts ``python -m pipelines.cli.main ARGS`` with ``PTOID_MEMORY_BUDGET``
-  set and waits for it with ``os.wait4``: the kernel's account of that child, its peak RSS
-  including the worker processes it waited for (a batch's pool), not of earlier children.
+  set, through a small launcher (:data:`LAUNCHER`) that forks, execs it and waits for it with
+  ``os.wait4``: the kernel's account of that child, its peak RSS including the worker
+  processes it waited for (a batch's pool). Started straight from pytest, the child's
+  ``ru_maxrss`` would start at pytest's own size (at ``exec`` the kernel keeps the high
+  water mark of the memory the child came from: measured, a 600 MB parent made ``python -c
+  pass`` report 612 MB; through the 11 MB launcher it reports 11 MB).
 * :func:`snapshot` hashes every file under a folder; :func:`changed` lists what differs.
 * :func:`assert_clean_error` checks a one-line message without a traceback.
 """
@@ -12,7 +16,9 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -27,6 +33,17 @@ DBC = REPO / "data" / "dbc"
 #: the budget every case runs under, and the peak the process tree must stay below
 BUDGET = "1GiB"
 BUDGET_MB = 1024
+
+
+#: fork, exec argv[2:], wait4 it; write [exit code, peak RSS in KiB] to argv[1]
+LAUNCHER = """import json, os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as fh:
+    json.dump([os.waitstatus_to_exitcode(status), usage.ru_maxrss], fh)
+"""
 
 
 @dataclass
@@ -46,25 +63,30 @@ class Run:
 
 
 def run_cli(args: list[str], tmp: Path, *, env: dict[str, str] | None = None,
-            timeout: float = 120.0) -> Run:
-    """Run ``ptoid ARGS`` in a fresh process (cwd ``tmp``) under :data:`BUDGET`."""
+            timeout: float = 120.0, argv: list[str] | None = None) -> Run:
+    """Run ``ptoid ARGS`` in a fresh process (cwd ``tmp``) under :data:`BUDGET` (``argv``:
+    another command instead, to test the harness)."""
     full = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PTOID_MEMORY_BUDGET=BUDGET,
                 PYTHONPATH=str(REPO))
     full.pop("PTOID_MEMORY_BUDGET_SOURCE", None)
     full.update(env or {})
-    with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe:
-        proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli.main", *args],
-                                cwd=tmp, env=full, stdout=fo, stderr=fe)
-        timer = threading.Timer(timeout, proc.kill)
+    with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe, \
+            tempfile.NamedTemporaryFile("r", suffix=".json") as res:
+        proc = subprocess.Popen([sys.executable, "-S", "-c", LAUNCHER, res.name,
+                                 *(argv or [sys.executable, "-m", "pipelines.cli.main",
+                                            *args])],
+                                cwd=tmp, env=full, stdout=fo, stderr=fe,
+                                start_new_session=True)
+        timer = threading.Timer(timeout, os.killpg, (proc.pid, signal.SIGKILL))
         timer.start()
         try:
-            _, status, usage = os.wait4(proc.pid, 0)
+            proc.wait()
         finally:
             timer.cancel()
-        proc.returncode = os.waitstatus_to_exitcode(status)
         fo.seek(0)
         fe.seek(0)
-        run = Run(list(args), proc.returncode, fo.read(), fe.read(), usage.ru_maxrss / 1024)
+        got = json.loads(res.read() or "[-9, 0]")
+        run = Run(list(args), int(got[0]), fo.read(), fe.read(), got[1] / 1024)
     assert run.rc != -9 or timeout <= 0, f"{args}: killed after {timeout} s (a hang)"
     return run
 

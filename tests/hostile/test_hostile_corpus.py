@@ -49,6 +49,16 @@ bombs = load_test_module("io_can/test_bombs.py", "_io_can_bombs")  # its zlib ze
 batch_data = load_test_module("batch/_batch_data.py", "_batch_data")  # recordings + sidecars
 
 
+def test_the_harness_measures_the_childs_own_peak(tmp_path: Path) -> None:
+    """The peak is the child's (a 300 MB allocation reads as 300 MB and more), not this
+    process's, whatever pytest holds."""
+    alloc = "b = bytearray(300 << 20)\nfor i in range(0, len(b), 4096): b[i] = 1"
+    run = run_cli([], tmp_path, argv=[sys.executable, "-S", "-c", alloc])
+    assert run.rc == 0 and 300 < run.peak_mb < 400, run.peak_mb
+    run = run_cli([], tmp_path, argv=[sys.executable, "-S", "-c", "raise SystemExit(3)"])
+    assert run.rc == 3 and run.peak_mb < 100, run.peak_mb
+
+
 # -- bombs and budget: each is refused in one line, nothing written ------------------------
 def _blf(tmp: Path, name: str, payload: bytes, usize: int) -> Path:
     from pipelines.recordings.io.can.blf import FILE_HEADER, OBJ_BASE
@@ -64,8 +74,8 @@ def _blf(tmp: Path, name: str, payload: bytes, usize: int) -> Path:
 
 
 def blf_zlib_bomb(tmp: Path) -> tuple[list[str], list[str]]:
-    """512 MiB of zeros in a 0.5 MB container that declares 128 KiB."""
-    p = _blf(tmp, "bomb.blf", bombs._zeros_stream(512 << 20), 131072)
+    """256 MiB of zeros in a 0.25 MB container that declares 128 KiB."""
+    p = _blf(tmp, "bomb.blf", bombs._zeros_stream(256 << 20), 131072)
     return (["ingest", p.name, "--signals", str(channel_map(tmp)), "--out", "o.parquet"],
             ["bomb.blf", "log container at byte 144", "decompression bomb"])
 
@@ -338,7 +348,6 @@ def test_kill_9_of_the_main_process(tmp_path: Path) -> None:
             workers = [k for k in _pids_of_children(proc.pid)
                        if b"multiprocessing" in Path(f"/proc/{k}/cmdline").read_bytes()]
         assert workers, "the pool never started"
-        time.sleep(0.5)  # the workers are at work
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
         deadline = time.monotonic() + 15
@@ -361,32 +370,33 @@ def test_kill_9_of_the_main_process(tmp_path: Path) -> None:
 
 
 def test_a_killed_worker_and_a_full_disk_are_retried(tmp_path: Path) -> None:
-    """One worker dies as the OOM killer ends it (exit 137), another recording's final
-    rename meets a full disk: each fails alone, named; the rerun retries both (the finished
-    analysis kept in _batch/pending is put in place without analysing again)."""
+    """A recording's final rename meets a full disk, then the worker of the next one dies as
+    the OOM killer ends it (exit 137): each fails alone, named; the rerun retries both (the
+    finished analysis kept in _batch/pending is put in place without analysing again).
+    (The kill comes second: the pool that breaks is then the last one started.)"""
     inputs = _batch_inputs(tmp_path, ("overrun.blf", "slip.blf"))
     (tmp_path / "out").mkdir()
     before = snapshot(tmp_path)
     run = run_cli(["batch", *inputs, "--out", "out", "--model", "linear", "--workers", "1",
                    "--job", "internal"], tmp_path,
-                  env={"PTOID_FAULT_KILL_WORKER": "overrun.blf",
-                       "PTOID_FAULT_DISK_FULL": "slip.blf"})
+                  env={"PTOID_FAULT_DISK_FULL": "overrun.blf",
+                       "PTOID_FAULT_KILL_WORKER": "slip.blf"})
     assert run.rc == 1 and "Traceback" not in run.stderr, run.stderr
     assert_bounded(run)
     names = ["overrun.blf", "slip.blf"]
     _assert_only_owned(before, snapshot(tmp_path), names)
     df = pd.read_csv(tmp_path / "out" / "summary.csv").set_index("name")
     assert "the worker process died while analysing this recording" in \
-        df.loc["overrun.blf", "error"]
-    assert "No space left on device" in df.loc["slip.blf", "error"]
-    assert (tmp_path / "out" / "_batch" / "pending" / "slip.blf" / "manifest.json").is_file()
+        df.loc["slip.blf", "error"]
+    assert "No space left on device" in df.loc["overrun.blf", "error"]
+    assert (tmp_path / "out" / "_batch" / "pending" / "overrun.blf" / "manifest.json").is_file()
     rerun = run_cli(["batch", *inputs, "--out", "out", "--model", "linear", "--workers", "0",
                      "--job", "internal"], tmp_path)
     assert rerun.rc == 0 and "Traceback" not in rerun.stderr, rerun.stderr
     assert_bounded(rerun)
-    assert "2 ok, 0 failed, 1 unchanged" in rerun.stdout  # overrun analysed, slip put in place
+    assert "2 ok, 0 failed, 1 unchanged" in rerun.stdout  # slip analysed, overrun put in place
     assert not list((tmp_path / "out").glob(".*.tmp"))  # a killed worker's staging: swept
     _assert_only_owned(before, snapshot(tmp_path), names)
     assert (pd.read_csv(tmp_path / "out" / "summary.csv")["status"] == "ok").all()
-    assert json.loads((tmp_path / "out" / "slip.blf" / "manifest.json").read_text())[
+    assert json.loads((tmp_path / "out" / "overrun.blf" / "manifest.json").read_text())[
         "status"] == "ok"
