@@ -579,6 +579,18 @@ def test_a_lost_ec1_is_named_in_the_error(tmp_path: Path,
     err = capsys.readouterr().err
     assert "1 transport-protocol message(s) of PGN 65251 were lost" in err
     assert "5 of 6 packets (missing 3): not delivered" in err
+    # EC1 not mapped: the loss is in the report and its warnings
+    m.write_text(f'dbc = ["{dbc}"]\n[channels.speed_in]\nsource = "EEC1.EngSpeed"\n'
+                 'unit = "rpm"\n', encoding="utf-8")
+    assert main(["ingest", str(rec), "--signals", str(m), "--out",
+                 str(tmp_path / "o.parquet")]) == 0
+    rep = json.loads((tmp_path / "o.report.json").read_text())
+    (p,) = rep["j1939"]["transport"]["problems"]
+    assert (p["kind"], p["pgn"], p["delivered"]) == ("missing", EC1, False)
+    # said at its last packet (6, the fifth sent, 0.25 s; the table starts at 0 with EEC1)
+    assert p["time_s"] == pytest.approx(0.25, abs=1e-6)
+    assert any("J1939 transport: 1 message(s) lost (missing)" in w for w in rep["warnings"])
+    capsys.readouterr()
 
 
 def test_single_frame_dm1_without_tp(tmp_path: Path) -> None:

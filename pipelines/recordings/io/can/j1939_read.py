@@ -58,7 +58,7 @@ class J1939Info:
 
     def to_dict(self, t0_ns: int = 0) -> dict[str, Any]:
         """JSON-ready form (times in s from ``t0_ns``)."""
-        return {"transport": self.tp.to_dict(),
+        return {"transport": self.tp.to_dict(t0_ns=t0_ns),
                 "dm1": [f.to_dict(t0_ns) for f in self.faults],
                 "reference_torque_Nm": {f"0x{sa:02X}": v
                                         for sa, v in self.reference_torques.items()}}

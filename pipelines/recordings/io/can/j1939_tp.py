@@ -113,11 +113,12 @@ class TpProblem:
     text: str
     delivered: bool = False
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
+    def to_dict(self, t0_ns: int = 0) -> dict[str, Any]:
+        """JSON-ready form (``time_s`` from ``t0_ns``)."""
         return {"kind": self.kind, "bus": self.bus,
                 "source_address": self.source_address, "destination": self.destination,
-                "pgn": self.pgn, "time_ns": self.time_ns, "text": self.text,
+                "pgn": self.pgn, "time_ns": self.time_ns,
+                "time_s": (self.time_ns - t0_ns) / 1e9, "text": self.text,
                 "delivered": self.delivered}
 
 
@@ -143,11 +144,11 @@ class TpResult:
     bam: int = 0
     rts: int = 0
 
-    def to_dict(self, limit: int = 100) -> dict[str, Any]:
-        """JSON-ready summary (the first ``limit`` problems)."""
+    def to_dict(self, limit: int = 100, t0_ns: int = 0) -> dict[str, Any]:
+        """JSON-ready summary (the first ``limit`` problems; ``time_s`` from ``t0_ns``)."""
         return {"sessions": self.sessions, "bam": self.bam, "rts_cts": self.rts,
                 "delivered": len(self.messages), "problem_count": len(self.problems),
-                "problems": [p.to_dict() for p in self.problems[:limit]]}
+                "problems": [p.to_dict(t0_ns) for p in self.problems[:limit]]}
 
 
 def _at(ns: int | np.integer[Any]) -> str:
