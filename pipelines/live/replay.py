@@ -74,12 +74,15 @@ def chunk_messages(frames: FrameTable, origin_ns: int = 0) -> Iterator[Any]:
     fd = frames.is_fd.tolist()
     rtr = frames.is_remote.tolist()
     err = frames.is_error.tolist()
+    brs = frames.is_brs.tolist()
+    esi = frames.is_esi.tolist()
     dlc = frames.dlc.tolist()
     data = frames.data
     for i in range(len(frames)):
         n = dlc[i]
         yield can.Message(timestamp=ts[i], arbitration_id=ids[i], is_extended_id=ext[i],
                           is_remote_frame=rtr[i], is_error_frame=err[i], is_fd=fd[i],
+                          bitrate_switch=brs[i], error_state_indicator=esi[i],
                           dlc=n, data=data[i, :n].tobytes(), check=False)
 
 

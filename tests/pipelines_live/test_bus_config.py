@@ -148,3 +148,27 @@ def test_replay_takes_interface_and_channel_from_python_cans_environment(
     monkeypatch.delenv("CAN_INTERFACE")
     assert main(["replay", str(SYN / "backlash.blf"), "--rate", "max"]) == 2
     assert "--interface: give the python-can interface" in capsys.readouterr().err
+
+
+def test_replay_sends_brs_and_esi(tmp_path: Path) -> None:
+    """CAN FD frames keep their bit rate switch and error state indicator on the bus."""
+    import datetime as dt
+
+    from pipelines.live.monitor import open_bus
+    from pipelines.live.replay import replay
+    from tests.io_vendor import blf_spec
+    from tests.io_vendor.frames import Frame
+
+    frames = [Frame(t_ns=(k + 1) * 10_000, bus=1, ident=0x100 + k, fd=True, brs=bool(k & 1),
+                    esi=bool(k & 2), code=9, data=bytes(range(k, k + 12))) for k in range(8)]
+    rec = blf_spec.write_blf(tmp_path / "fd.blf", frames, dt.datetime(2026, 7, 1, 12))
+    tx = open_bus("virtual", "ptoid-brs", fd=True)
+    rx = can.Bus(interface="virtual", channel="ptoid-brs")
+    try:
+        rep = replay(rec, tx, rate=None)
+        got = [rx.recv(timeout=1) for _ in range(rep.frames)]
+    finally:
+        tx.shutdown()
+        rx.shutdown()
+    assert [(m.bitrate_switch, m.error_state_indicator, bytes(m.data)) for m in got] == \
+        [(f.brs, f.esi, f.data) for f in frames]
