@@ -25,7 +25,27 @@ from pipelines.live.monitor import Monitor, monitor_recording
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "data" / "synthetic"
-NAMES = ("backlash.blf", "backlash.asc", "freeplay-overrun.log")
+NAMES = ("backlash.blf", "backlash.asc", "freeplay-overrun.log", "backlash.trc",
+         "backlash.csv")
+
+
+def _source(name: str, tmp: Path) -> Path:
+    """A committed recording, or backlash.blf written as TRC / python-can CSV by python-can's
+    own writers (with the same channel map)."""
+    if (DATA / name).exists():
+        return DATA / name
+    p = tmp / "src" / name
+    p.parent.mkdir(exist_ok=True)
+    writer = can.TRCWriter(p) if name.endswith(".trc") else can.CSVWriter(p)
+    with writer:
+        for msg in can.BLFReader(DATA / "backlash.blf"):
+            writer.on_message_received(msg)
+    return p
+
+
+def _map(name: str) -> Path:
+    return DATA / (f"{name}.signals.toml" if (DATA / name).exists()
+                   else "backlash.blf.signals.toml")
 
 
 class Writer(threading.Thread):
@@ -55,7 +75,7 @@ def _follow(name: str, data: bytes, tmp: Path, **kw: object):  # type: ignore[no
     dst.write_bytes(b"")
     w = Writer(dst, data, **kw)  # type: ignore[arg-type]
     w.start()
-    mon = Monitor(DATA / f"{name}.signals.toml")
+    mon = Monitor(_map(name))
     res = follow_recording(dst, mon, poll=0.02, idle_timeout=0.6)
     w.join()
     return res
@@ -63,11 +83,11 @@ def _follow(name: str, data: bytes, tmp: Path, **kw: object):  # type: ignore[no
 
 @pytest.mark.parametrize("name", NAMES)
 def test_a_growing_file_counts_as_the_finished_one(name: str, tmp_path: Path) -> None:
-    raw = (DATA / name).read_bytes()
-    res = _follow(name, raw, tmp_path)
-    ref = monitor_recording(DATA / name, Monitor(DATA / f"{name}.signals.toml"))
+    src = _source(name, tmp_path)
+    res = _follow(name, src.read_bytes(), tmp_path)
+    ref = monitor_recording(src, Monitor(_map(name)))
     assert res.status == "idle timeout"
-    assert res.frames == sum(1 for _ in can.LogReader(DATA / name))  # python-can's count
+    assert res.frames == sum(1 for _ in can.LogReader(src))  # python-can's count
     assert res.frames == ref.frames and res.samples == ref.samples
     assert res.cycles is not None and ref.cycles is not None
     for f in ("from_value", "to_value", "count", "start_index", "end_index"):
