@@ -439,7 +439,7 @@ class Monitor:
         self.smap = smap
         self.settings = settings or MonitorSettings()
         self.sn_curve = sn_curve
-        self.decoder = CanDecoder(_dbc_spec(smap))
+        self.decoder = CanDecoder(_dbc_spec(smap), j1939=smap.j1939_match())
         self.decoder.decode(FrameTable.empty(), smap.sources)  # unknown names fail here
         self._rate_hint = rate_hz or smap.rate_hz
         self.rate_hz: float | None = None

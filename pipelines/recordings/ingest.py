@@ -259,13 +259,6 @@ def _pgn_hints(dec: CanDecoder, names: list[str], series: dict[str, SignalSeries
     return hints
 
 
-def _j1939_messages(smap: SignalMap) -> frozenset[str]:
-    """DBC messages of channels that pick a J1939 sender (``source_address``): matched by
-    PGN whatever the DBC says."""
-    return frozenset(c.source.rpartition(".")[0].rpartition(":")[2]
-                     for c in smap.channels.values() if c.source_address is not None)
-
-
 def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
                   ) -> tuple[dict[str, SignalSeries], ReadReport, dict[str, int], bool,
                              dict[str, str], J1939Info | None]:
@@ -283,7 +276,7 @@ def _read_sources(path: Path, kind: str, smap: SignalMap, salvage: bool
             dbc = {**{b: list(v) for b, v in smap.dbc_per_bus.items()}, "*": list(smap.dbc)}
         from pipelines.recordings.io.can.j1939_read import decode_j1939
 
-        dec = CanDecoder(dbc, j1939=smap.j1939 or _j1939_messages(smap))
+        dec = CanDecoder(dbc, j1939=smap.j1939_match())
         series, info = decode_j1939(dec, frames, names)
         unk = dec.unknown_counts(frames)
         unknown = {f"{b}:0x{int(i):X}": int(c) for b, i, c in

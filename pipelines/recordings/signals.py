@@ -153,6 +153,16 @@ class SignalMap:
         """The mapped source names, in channel order."""
         return [c.source for c in self.channels.values()]
 
+    def j1939_match(self) -> bool | frozenset[str]:
+        """What the DBC decoder matches by J1939 PGN beyond what the DBC marks
+        (:class:`~pipelines.recordings.io.can.dbc.CanDecoder`'s ``j1939``): every 29-bit
+        message with ``j1939 = true``, else the messages of channels that pick a sender
+        (``source_address``)."""
+        if self.j1939:
+            return True
+        return frozenset(c.source.rpartition(".")[0].rpartition(":")[2]
+                         for c in self.channels.values() if c.source_address is not None)
+
     def with_dbc(self, dbc: list[str]) -> SignalMap:
         """A copy whose DBC list is replaced (``--dbc`` on the command line)."""
         return dataclasses.replace(self, dbc=tuple(dbc))
