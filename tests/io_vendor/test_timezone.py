@@ -57,6 +57,8 @@ def test_offset_follows_daylight_saving() -> None:
         "2026-06-01 10:00:00.250 Europe/Berlin (UTC+02:00)"
     assert clock_metadata("x.log", "can", 0, None)["clock"] == "epoch"
     assert clock_metadata("x.asc.gz", "can", 0, "UTC")["clock"] == "wall clock"
+    assert clock_metadata("x.TRC", "can", 0, None)["clock"] == "wall clock"
+    assert clock_metadata("x.blf", "can", None, None)["clock"] == "relative"
 
 
 def test_ingest_with_timezone_gives_the_utc_start(canoe_blf: tuple[Path, Path],
