@@ -30,7 +30,8 @@ def _pycan_messages(frames: FrameTable) -> list[can.Message]:
             timestamp=frames.timestamp[k] / 1e9, arbitration_id=int(frames.arbitration_id[k]),
             is_extended_id=bool(frames.is_extended[k]), is_fd=bool(frames.is_fd[k]),
             is_remote_frame=bool(frames.is_remote[k]), is_error_frame=bool(frames.is_error[k]),
-            bitrate_switch=bool(frames.is_fd[k]), dlc=n,
+            bitrate_switch=bool(frames.is_fd[k]),
+            error_state_indicator=bool(frames.is_fd[k] and k % 3 == 0), dlc=n,
             data=None if frames.is_remote[k] or frames.is_error[k]
             else frames.data[k, :n].tobytes(),
             channel=int(frames.channels[frames.channel[k]])))
@@ -53,7 +54,8 @@ def test_python_can_writer_file_frame_by_frame(tmp_path: Path) -> None:
                                atol=1e-6)
     for name, attr in (("arbitration_id", "arbitration_id"), ("is_extended", "is_extended_id"),
                        ("is_fd", "is_fd"), ("is_remote", "is_remote_frame"),
-                       ("is_error", "is_error_frame")):
+                       ("is_error", "is_error_frame"), ("is_brs", "bitrate_switch"),
+                       ("is_esi", "error_state_indicator")):
         np.testing.assert_array_equal(getattr(ours, name), [getattr(m, attr) for m in theirs],
                                       err_msg=name)
     ok = ~ours.is_error  # error frames: no payload to compare
@@ -68,6 +70,7 @@ def test_python_can_writer_file_frame_by_frame(tmp_path: Path) -> None:
     np.testing.assert_allclose(ours.timestamp, ref.timestamp, rtol=0, atol=1000)
     np.testing.assert_array_equal(ours.arbitration_id, ref.arbitration_id)
     assert ours.is_fd.any() and ours.is_remote.any() and ours.is_error.any()
+    assert ours.is_brs.any() and ours.is_esi.any() and not (ours.is_esi & ~ours.is_fd).any()
     assert ours.data.shape[1] == 64
 
 
@@ -86,6 +89,9 @@ def test_layouts_give_the_frames_written(tmp_path: Path, layout: str) -> None:
     ours, rep = read_frames(path)
     assert_same_frames(ours, ref)
     assert ours.absolute and rep.start_time_ns == int(ref.timestamp[0])
+    # the writer sets BRS on every FD frame, ESI on none
+    np.testing.assert_array_equal(ours.is_brs, ref.is_fd if layout != "per_id" else False)
+    assert not ours.is_esi.any()
     # chunks of any size: the same frames (several groups merged block by block)
     parts = list(iter_frames(path, chunk_frames=333))
     assert max(len(p) for p in parts) == 333
