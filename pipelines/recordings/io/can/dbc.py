@@ -508,12 +508,6 @@ class CanDecoder:
         """Every ``"Message.Signal"`` the DBC(s) define."""
         return list(self._index)
 
-    def message_id(self, name: str) -> tuple[int, bool] | None:
-        """(frame id, 29-bit) of the DBC message that holds ``"Message.Signal"``, or None
-        when the DBC has no such signal."""
-        hit = self._index.get(self._alias.get(name, name))
-        return None if hit is None else (int(hit[0].frame_id), bool(hit[0].is_extended))
-
     def message_of(self, name: str) -> tuple[str, int, bool, bool] | None:
         """(message name, frame id, 29-bit, matched by J1939 PGN) of the DBC message that
         holds ``"Message.Signal"``, or None when the DBC has no such signal."""
