@@ -188,3 +188,33 @@ def test_cli_ingest_and_fatigue_of_a_session(tmp_path: Path, messages: list, sma
     assert r1["total_count"] == r2["total_count"] and r1["del"] == r2["del"]
     assert main(["fatigue", "--session", str(folder)]) == 2  # no map: one line
     assert "no channel map" in capsys.readouterr().err
+
+
+def test_session_of_decoded_signal_mf4_files(tmp_path: Path) -> None:
+    """Two DAQ MF4 files (absolute header starts, units from the files) given in reverse
+    order: the table of one file holding both halves."""
+    import datetime as dt
+
+    from asammdf import MDF, Signal
+
+    t = np.arange(4000) / 1000.0
+    tq = 0.5 + 0.2 * np.sin(2 * np.pi * 2.0 * t)
+    start = dt.datetime(2024, 5, 6, 7, 8, 9, tzinfo=dt.UTC)
+
+    def daq(path: Path, sl: slice) -> Path:
+        with MDF(version="4.10") as mdf:
+            mdf.header.start_time = start + dt.timedelta(seconds=float(t[sl][0]))
+            mdf.append([Signal(tq[sl], t[sl] - t[sl][0], name="T", unit="kN·m")])
+            mdf.save(path, overwrite=True)
+        return path
+
+    whole = daq(tmp_path / "whole.mf4", slice(0, 4000))
+    a, b = daq(tmp_path / "a.mf4", slice(0, 2500)), daq(tmp_path / "b.mf4", slice(2500, 4000))
+    m = tmp_path / "m.toml"
+    m.write_text('[resample]\nrate_hz = 1000.0\n[channels.torque]\nsource = "T"\n')
+    ref = ingest(whole, m).table
+    ses = ingest(Session([b, a]), m).table
+    np.testing.assert_allclose(ses["torque"], ref["torque"], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(ses["torque"].to_numpy()[:10], tq[:10] * 1000.0, rtol=1e-12)
+    assert ses.attrs["start_time_utc"] == ref.attrs["start_time_utc"] == start.isoformat()
+    assert [Path(r["file"]).name for r in ses.attrs["session"]] == ["a.mf4", "b.mf4"]
