@@ -75,6 +75,7 @@ from typing import Any
 import lmfit
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
 from scipy.signal import savgol_filter
 
 from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
@@ -939,8 +940,10 @@ DRIFT_ROUNDS = 4
 
 
 def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """∂T̂/∂y and ∂T̂/∂ẏ at every sample (forward differences of the prediction; the
-    stuck law's k and c for the slip model, whose segment offsets absorb a uniform shift)."""
+    """∂T̂/∂y and ∂T̂/∂ẏ at every sample, the clutch's engagement memory held (forward
+    differences of the prediction with the twist the memory tracks left as it is; the
+    stuck law's k and c for the slip model, whose segment offsets absorb a uniform shift).
+    How the memory itself moves with the twist is :func:`_memory_anchor`'s."""
     if prob.cand.slip:
         assert prob.slip is not None
         stuck = prob.stuck.astype(float)
@@ -950,15 +953,49 @@ def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]
     hd = 1e-7 * max(float(np.std(prob.yd)), 1e-6)
     y0, ys, yd = prob.y0, prob.ys, prob.yd
     try:
-        prob.y0, prob.ys = y0 + hy, ys + hy
+        prob.y0 = y0 + hy
         gy = (prob.predict(v) - base) / hy
-        prob.y0, prob.ys = y0, ys
+        prob.y0 = y0
         prob.yd = yd + hd
         gd = (prob.predict(v) - base) / hd
     finally:
         prob.y0, prob.ys, prob.yd = y0, ys, yd
     prob.predict(v)  # leave the buffers (memory) at the unperturbed solution
     return gy, gd
+
+
+def _memory_anchor(prob: _Problem) -> np.ndarray | None:
+    """For a sprag (pitch 0), the sample whose twist the engagement angle last took at
+    every sample (−1 before the first engagement move of a segment); ``None`` for the other
+    laws. A sprag re-engages where the overrunning stopped (``off = y`` there), so a twist
+    correction ``s(t)`` reaches the law as ``s(t) − s(t_anchor)``, not as ``s(t)``: a
+    correction that is uniform since the last overrun does nothing. Read off
+    :attr:`_Problem.mem` after :meth:`_Problem.predict`."""
+    if not (prob.memory and prob.pitch == 0.0):
+        return None
+    mem, seg = prob.mem, prob.seg
+    i = np.arange(mem.size)
+    start = np.r_[True, seg[1:] != seg[:-1]]
+    prev = np.r_[0.0, mem[:-1]]
+    prev[start] = 0.0  # the memory restarts at 0 in every segment
+    last = np.maximum.accumulate(np.where(mem != prev, i, -1))
+    first = np.maximum.accumulate(np.where(start, i, 0))
+    return np.where(last >= first, last, -1)
+
+
+def _spline_design(prob: _Problem, spl: Any, v: dict[str, float]
+                   ) -> tuple[sp.csr_matrix, tuple[np.ndarray, np.ndarray]]:
+    """The drift spline's columns of the weighted residual's Jacobian (with the sign of
+    the prediction) and the gains ``(∂T̂/∂y, ∂T̂/∂ẏ)`` they were made from; a sprag's
+    memory moves with the spline (:func:`_memory_anchor`)."""
+    gy, gd = _gains(prob, v)
+    design = spl.design(gy / prob.sigma, gd / prob.sigma)
+    anchor = _memory_anchor(prob)
+    if anchor is not None and np.any(anchor >= 0):
+        held = anchor >= 0
+        moved = spl.basis[np.where(held, anchor, 0)]
+        design = (design - sp.diags(np.where(held, gy, 0.0) / prob.sigma) @ moved).tocsr()
+    return design, (gy, gd)
 
 
 def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau: float,
@@ -1000,8 +1037,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
     for rounds in range(1, DRIFT_ROUNDS + 1):  # noqa: B007  (reported after the loop)
         v = p.valuesdict()
         r = full.residual(v)[:n]
-        gy, gd = _gains(full, v)
-        design = spl.design(gy / full.sigma, gd / full.sigma)
+        design, _ = _spline_design(full, spl, v)
         a = solve_correction(design, r, spl.penalty)
         # a step of the spline is kept only if it lowers the cost (halving it up to three
         # times): the linearisation is poor where a contact or a clutch memory switches
@@ -1028,8 +1064,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
     if cache is not None and full.cand.plain:
         cache[("linear_spline", tau)] = coef.copy()
     # the covariance at the solution, with the spline's columns projected out
-    gains = _gains(full, p.valuesdict())
-    design = spl.design(*(g / full.sigma for g in gains))
+    design, gains = _spline_design(full, spl, p.valuesdict())
     p, covar, gn = _gauss_newton(
         full, p, var_names, n_iter=1,
         project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out),

@@ -17,10 +17,10 @@ What a field set-up on a tractor's J1939 bus records, frame by frame:
   of that signal) and ONE common gain error (±0.1-0.5 %, the same factor on both
   transducers, e.g. one calibration of the DAQ's excitation: a shunt-calibrated class-0.5
   telemetry: ±0.5 % limits, which ``ident.fit``'s default torque calibration uncertainty
-  reads as a rectangular distribution, 0.5 %/√3 = 0.29 % standard). The truth stays the physical values: the
-  gain error scales every torque-derived parameter (k, c, T_s, k1, I1, I2) by the gain, so
-  a fit can be no closer to the truth than |gain − 1| on those; f_n and angles are not
-  affected.
+  reads as a rectangular distribution, 0.5 %/√3 = 0.29 % standard). The truth stays the
+  physical values: the gain error scales every torque-derived parameter (k, c, T_s, k1, I1,
+  I2) by the gain, so a fit can be no closer to the truth than |gain − 1| on those; f_n and
+  angles are not affected.
 * every channel carries stationary AR(1) noise (ρ 0.5-0.9), values are quantised to the DBC
   resolution; the torque messages leave the DAQ 1-5 ms later or earlier than the speed
   messages (a constant skew per case); each frame reaches the logger after a random bus

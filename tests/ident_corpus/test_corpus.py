@@ -26,8 +26,9 @@ fit can remove from the data; f_n and angles do not. The gain of each case is in
 ``truth.json`` (``sensors.gain``, ``apparent_with_gain``).
 
 The tolerances are the issue's; do not loosen them here to make the fit pass. The counts the
-fit achieves against them today are in ``ACHIEVED`` (and the README); the issue's shares
-(95 % right model, 90 % coverage) are not reached yet, and the issue says so.
+fit achieves against them today are in ``ACHIEVED`` (and the README). The issue's shares
+(95 % right model, 90 % coverage and the binomial bound) are asserted as they stand; the
+per-parameter tolerances do not hold in every case yet, and the issue says so.
 """
 
 from __future__ import annotations
@@ -122,18 +123,20 @@ def test_recording_ingests(corpus_dir, truths, name):
 
 
 # -- the identification ---------------------------------------------------------------------
-# The issue's targets (TOLERANCES, MODEL_RIGHT_SHARE, COVERAGE_SHARE above) are not all met
-# yet. What the fit achieves today on this corpus is stated in the README and asserted here
-# (each count may fall by at most one case: a borderline case can flip with the CPU's
-# floating point). The issue stays open until the targets hold; raise these as it improves.
+# The issue's shares (MODEL_RIGHT_SHARE, COVERAGE_SHARE) are met and asserted as such; its
+# per-parameter tolerances (TOLERANCES) are not met in every case yet. What the fit achieves
+# today on this corpus is stated in the README and asserted here (each count may fall by at
+# most one case: a borderline case can flip with the CPU's floating point). The issue stays
+# open until the tolerances hold; raise these as it improves.
 ACHIEVED = {
-    "model_right": 34,            # of 36
-    "k": 29, "c": 31,             # within 1 % / 5 %, of the 34 right-model cases
-    "backlash": 5, "freeplay": 2, "slip_torque": 4, "k1": 5,   # of 5, 2, 4, 5
+    "model_right": 36,            # of 36
+    "k": 32, "c": 34,             # within 1 % / 5 %, of the 36 right-model cases
+    "backlash": 5, "freeplay": 4, "slip_torque": 4, "k1": 5,   # of 5, 4, 4, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
-    "fn": 33,                     # within 1 %, of 36
-    "pitch": 8,                   # sprag or memory right, of the 8 right-model overrun cases
-    "coverage": 147,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
+    "fn": 35,                     # within 1 %, of 36
+    "pitch": 10,                  # sprag or memory right, of the 10 right-model overrun cases
+    "coverage": 151,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
+    "reliable": 32,               # of the 32 in-model cases
 }
 SLACK = 1
 
@@ -147,8 +150,9 @@ def test_model_selection(evaluation):
     s = evaluation["summary"]
     wrong = [f"{r['case']}: {r['true_model']} → {r['fitted_model']}"
              for r in evaluation["rows"] if not r["model_ok"]]
-    assert s["model_right"] >= ACHIEVED["model_right"] - SLACK, (
-        f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong))
+    msg = f"model right in {s['model_right']}/{s['cases']}; wrong: " + "; ".join(wrong)
+    assert s["model_right"] >= ACHIEVED["model_right"] - SLACK, msg
+    assert s["model_right"] >= MODEL_RIGHT_SHARE * s["cases"], msg   # the issue's share
 
 
 def test_one_sided_slip_says_the_zero_is_not_separable(fits, truths):
@@ -201,6 +205,7 @@ def test_interval_coverage(evaluation):
            f"≥ {100 * COVERAGE_SHARE:g} % and ≥ {need} (1 % quantile of Binomial({n}, 0.95)); "
            f"not covered: {', '.join(missed)}")
     assert hits >= ACHIEVED["coverage"] - SLACK, msg
+    assert hits >= COVERAGE_SHARE * n and hits >= need, msg   # the issue's share and bound
 
 
 @pytest.mark.parametrize("name", IN_MODEL)
@@ -223,7 +228,9 @@ def test_readme_states_the_achieved_counts():
         "I1 and I2 within 5 %, without a driveline file": ["I1"],
         "model natural frequency within 1 %": ["fn"],
         "95 % intervals covering the truth": ["coverage"],
+        "in-model fits reported reliable": ["reliable"],
     }
+    assert len(IN_MODEL) == ACHIEVED["reliable"]   # test_reliable holds for every one of them
     for label, keys in rows.items():
         line = next((ln for ln in text.splitlines() if ln.startswith(f"| {label} |")), None)
         assert line is not None, f"README has no row {label!r}"
