@@ -159,6 +159,10 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
         from pipelines.recordings.io.mcap import mcap_contents
 
         return mcap_contents(path)
+    if path.name.lower().endswith(".mf4"):  # decoded signals: channels, units, groups
+        from pipelines.recordings.io.mf4_signals import mf4_contents
+
+        return mf4_contents(path)
     from pipelines.recordings.io.table import table_contents
 
     return table_contents(path)

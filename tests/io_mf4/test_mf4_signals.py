@@ -152,3 +152,24 @@ def test_dbc_unused_for_bus_free_mf4(tmp_path: Path) -> None:
     path = _daq(tmp_path / "d.mf4", [[("torque", t, "N·m")]], [t],
                 dt.datetime(2024, 1, 1, tzinfo=dt.UTC))
     assert recording_kind(path) == "table"
+
+
+def test_channels_and_init_signals_list_a_daq_mf4(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """``ptoid channels`` lists each channel with the file's unit and its group's rate;
+    ``ptoid init-signals`` proposes the map from them (the units the file states)."""
+    t1, t2 = np.arange(1000) / 1000.0, np.arange(100) / 100.0
+    path = _daq(tmp_path / "rig.mf4", [[("ShaftTorque", np.sin(t1), "kN·m")],
+                                       [("SpeedIn", t2 * 0 + 540, "rpm"),
+                                        ("SpeedOut", t2 * 0 + 535, "rpm")]],
+                [t1, t2], dt.datetime(2024, 1, 1, tzinfo=dt.UTC))
+    assert main(["channels", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "ShaftTorque" in out and "kN·m" in out and "1000.0" in out and "100.0" in out
+    assert main(["init-signals", str(path)]) == 0
+    text = Path(str(path) + ".signals.toml").read_text()
+    assert 'source = "ShaftTorque"\nunit = "kN·m"' in text
+    assert 'source = "SpeedIn"\nunit = "rpm"' in text and 'source = "SpeedOut"' in text
+    res = ingest(path, Path(str(path) + ".signals.toml"))
+    np.testing.assert_allclose(res.table["torque"].to_numpy()[:1000], np.sin(t1) * 1000.0,
+                               rtol=1e-12)

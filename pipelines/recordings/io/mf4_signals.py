@@ -256,3 +256,34 @@ def write_signals_mf4(columns: Mapping[str, np.ndarray], attrs: Mapping[str, Any
             mdf.save(fh, overwrite=True)
     finally:
         mdf.close()
+
+
+def mf4_contents(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """The channels of a decoded-signal MF4, as :func:`pipelines.recordings.io.table.
+    table_contents` lists a table's columns: ``column`` (the source name to map: the
+    channel's, ``NAME@GROUP`` for a name in several groups), ``name``, ``unit``, ``kind``
+    ("numeric" or "text"), ``count`` and ``rate_hz`` (its group's median spacing), plus
+    ``group``."""
+    import pandas as pd
+
+    p = os.fspath(path)
+    mdf = open_mdf(p)
+    rows = []
+    try:
+        for name, where in _channels(mdf).items():
+            for g, i in where:
+                sig = mdf.get(group=g, index=i)
+                t = np.asarray(sig.timestamps, np.float64)
+                d = np.diff(t)
+                rate = 1.0 / float(np.median(d)) if d.size and np.median(d) > 0 else np.nan
+                v = np.asarray(sig.samples)
+                rows.append({"column": name if len(where) == 1 else f"{name}@{g}",
+                             "name": name if len(where) == 1 else f"{name}@{g}",
+                             "unit": str(sig.unit or ""),
+                             "kind": "numeric" if v.dtype.kind in "biuf" and v.ndim == 1
+                             else "text", "count": int(v.shape[0]), "rate_hz": rate,
+                             "group": g})
+    finally:
+        mdf.close()
+    return pd.DataFrame(rows, columns=["column", "name", "unit", "kind", "count", "rate_hz",
+                                       "group"])
