@@ -369,11 +369,12 @@ def test_kill_9_of_the_main_process(tmp_path: Path) -> None:
     assert (tmp_path / "in" / "notes.txt").is_file()
 
 
-def test_a_killed_worker_and_a_full_disk_are_retried(tmp_path: Path) -> None:
+def test_a_full_disk_and_a_killed_worker_fail_alone(tmp_path: Path) -> None:
     """A recording's final rename meets a full disk, then the worker of the next one dies as
-    the OOM killer ends it (exit 137): each fails alone, named; the rerun retries both (the
-    finished analysis kept in _batch/pending is put in place without analysing again).
-    (The kill comes second: the pool that breaks is then the last one started.)"""
+    the OOM killer ends it (exit 137): each fails alone, named, marked for the next run to
+    retry (the finished analysis kept in _batch/pending); nothing else is touched. That the
+    rerun then completes is tests/batch/test_batch_workers.py's (in-process, the same
+    faults). The kill comes second: the pool that breaks is then the last one started."""
     inputs = _batch_inputs(tmp_path, ("overrun.blf", "slip.blf"))
     (tmp_path / "out").mkdir()
     before = snapshot(tmp_path)
@@ -383,20 +384,13 @@ def test_a_killed_worker_and_a_full_disk_are_retried(tmp_path: Path) -> None:
                        "PTOID_FAULT_KILL_WORKER": "slip.blf"})
     assert run.rc == 1 and "Traceback" not in run.stderr, run.stderr
     assert_bounded(run)
-    names = ["overrun.blf", "slip.blf"]
-    _assert_only_owned(before, snapshot(tmp_path), names)
-    df = pd.read_csv(tmp_path / "out" / "summary.csv").set_index("name")
+    _assert_only_owned(before, snapshot(tmp_path), ["overrun.blf", "slip.blf"])
+    out = tmp_path / "out"
+    df = pd.read_csv(out / "summary.csv").set_index("name")
     assert "the worker process died while analysing this recording" in \
         df.loc["slip.blf", "error"]
     assert "No space left on device" in df.loc["overrun.blf", "error"]
-    assert (tmp_path / "out" / "_batch" / "pending" / "overrun.blf" / "manifest.json").is_file()
-    rerun = run_cli(["batch", *inputs, "--out", "out", "--model", "linear", "--workers", "0",
-                     "--job", "internal"], tmp_path)
-    assert rerun.rc == 0 and "Traceback" not in rerun.stderr, rerun.stderr
-    assert_bounded(rerun)
-    assert "2 ok, 0 failed, 1 unchanged" in rerun.stdout  # slip analysed, overrun put in place
-    assert not list((tmp_path / "out").glob(".*.tmp"))  # a killed worker's staging: swept
-    _assert_only_owned(before, snapshot(tmp_path), names)
-    assert (pd.read_csv(tmp_path / "out" / "summary.csv")["status"] == "ok").all()
-    assert json.loads((tmp_path / "out" / "overrun.blf" / "manifest.json").read_text())[
-        "status"] == "ok"
+    assert (out / "_batch" / "pending" / "overrun.blf" / "manifest.json").is_file()
+    assert not (out / "overrun.blf").exists() and not (out / "slip.blf").exists()
+    disk = json.loads((out / "_batch" / "errors" / "overrun.blf.json").read_text())
+    assert disk["transient"] is True  # the next run retries it without --retry-failed
