@@ -158,3 +158,27 @@ def test_damaged_file_is_one_line(tmp_path: Path) -> None:
     path.write_bytes(b"MDF     4.10    " + b"\x00" * 100)
     with pytest.raises(RecordingError, match=r"bad\.mf4: not a readable MF4 file"):
         read_frames(path)
+
+
+def test_variable_length_payloads() -> None:
+    """``DataBytes`` as one bytes object per record (a VLSD channel, as some loggers write
+    it): the same matrix as a plain per-record copy, zero-padded, cut at 64 bytes."""
+    from pipelines.recordings.io.can.mf4 import _payload
+
+    rng = np.random.default_rng(4)
+    items = [bytes(rng.integers(0, 256, int(k), np.uint8)) for k in
+             rng.choice([0, 1, 8, 12, 64, 70], 200)]
+    got = _payload(np.array(items, dtype=object), len(items))
+    ref = np.zeros((len(items), 64), np.uint8)
+    for k, b in enumerate(items):
+        ref[k, :min(len(b), 64)] = list(b[:64])
+    np.testing.assert_array_equal(got, ref)
+
+
+def test_file_cut_short_is_one_line(tmp_path: Path) -> None:
+    frames = random_frames(3000, seed=9, remote=False, error=False)
+    path = write_bus_mf4(tmp_path / "cut.mf4", frames, "full")
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])
+    with pytest.raises(RecordingError, match=r"cut\.mf4: not a readable MF4 file \("):
+        read_frames(path)
