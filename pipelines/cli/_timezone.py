@@ -1,5 +1,5 @@
 """``--timezone ZONE``: the logging PC's time zone, for every command that reads a recording
-(``ingest``, ``fit``, ``report``, ``fatigue``).
+(``ingest``, ``fit``, ``report``, ``fatigue``, ``batch``).
 
 BLF, ASC and TRC state their start as the logging PC's wall clock without a zone; the option
 places it in UTC (as ``[recording] timezone`` in the channel map does, which it overrides) and
@@ -10,7 +10,6 @@ beyond the standard library at registration.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +38,9 @@ def with_timezone(recording: str | Path, signals: Any, timezone: str | None) -> 
     """
     if timezone is None:
         return signals
-    from pipelines.recordings.signals import SignalMap, load_signal_map
-    from pipelines.recordings.timezones import check_zone
+    from pipelines.recordings.timezones import check_zone, map_with_timezone
 
-    zone = check_zone(timezone)
+    check_zone(timezone)
     if signals is None:
         from pipelines.recordings.sidecar import sidecar_map
 
@@ -51,5 +49,4 @@ def with_timezone(recording: str | Path, signals: Any, timezone: str | None) -> 
             raise ConfigError(f"{recording} is read without a channel map, and its times are "
                               "what it states: --timezone places the wall clock of a CAN log "
                               "read through a map (give --signals)", field="--timezone")
-    smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
-    return dataclasses.replace(smap, timezone=zone)
+    return map_with_timezone(signals, timezone)

@@ -53,6 +53,9 @@ def register(subparsers: Any) -> None:
     from pipelines.cli._budget import add_budget_option
 
     add_budget_option(p)
+    from pipelines.cli._timezone import add_timezone_option
+
+    add_timezone_option(p)
     p.set_defaults(func=run)
 
 
@@ -61,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from pipelines.products.batch import run_batch
 
     res = run_batch(args.inputs, out=args.out, signals=args.signals, workers=args.workers,
+                    timezone=args.timezone,
                     scheduler=args.scheduler, dask_local=args.dask_local,
                     driveline=args.driveline, model=args.model, sn=args.sn, job=args.job,
                     force=args.force, retry_failed=args.retry_failed,

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import datetime as dt
 import zoneinfo
+from typing import Any
 
 from sim.errors import ConfigError
 
@@ -36,6 +37,19 @@ def check_zone(name: str, *, field: str = "--timezone") -> str:
         raise ConfigError(f"unknown time zone {name!r}; expected an IANA name such as "
                           "\"Europe/Berlin\" or \"UTC\"", field=field) from None
     return str(name)
+
+
+def map_with_timezone(signals: Any, zone: str) -> Any:
+    """The channel map ``signals`` (a path or a
+    :class:`~pipelines.recordings.signals.SignalMap`) with its ``[recording] timezone``
+    replaced by ``zone`` (checked)."""
+    import dataclasses
+
+    from pipelines.recordings.signals import SignalMap, load_signal_map
+
+    zone = check_zone(zone)
+    smap = signals if isinstance(signals, SignalMap) else load_signal_map(signals)
+    return dataclasses.replace(smap, timezone=zone)
 
 
 def is_wall_clock(name: str) -> bool:

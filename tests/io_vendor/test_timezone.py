@@ -11,6 +11,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -131,3 +132,34 @@ def test_report_shows_the_zone(canoe_blf: tuple[Path, Path], tmp_path: Path,
                                     "10:00:00.250 Europe/Berlin (UTC+02:00)")
     result = json.loads((out / "result.json").read_text())
     assert "Europe/Berlin" in json.dumps(result)
+
+
+def test_batch_places_the_start_and_redoes_another_zone(canoe_blf: tuple[Path, Path],
+                                                        tmp_path: Path) -> None:
+    """``ptoid batch --timezone``: the zone reaches every recording's ingest and is part of
+    the settings (a result made without it is redone, an unchanged one skipped)."""
+    from pipelines.products.batch import run_batch
+
+    full, smap = canoe_blf
+    table, report = read_frames(full)  # its first 0.3 s: the fit is not the point here
+    keep = table.timestamp < table.timestamp[0] + 300_000_000
+    start = report.start_time_ns or 0
+    frames = [Frame(t_ns=int(table.timestamp[k]) - start, bus=1,
+                    ident=int(table.arbitration_id[k]), ext=bool(table.is_extended[k]),
+                    code=int(table.dlc[k]), data=table.data[k, :table.dlc[k]].tobytes())
+              for k in np.flatnonzero(keep)]
+    rec = blf_spec.write_blf(tmp_path / "short.blf", frames, BERLIN_WALL)
+    out = tmp_path / "out"
+    kw = dict(out=out, signals=smap, model="linear", workers=0, job="internal",
+              progress=False)
+    res = run_batch([rec], timezone="Europe/Berlin", **kw)  # type: ignore[arg-type]
+    assert res.processed and not res.failed
+    doc = json.loads(next(out.glob("*/result.json")).read_text())
+    assert doc["ingest"]["start_time_utc"].startswith("2026-06-01T08:00:00.25")
+    assert doc["ingest"]["clock"]["timezone"] == "Europe/Berlin"
+    again = run_batch([rec], timezone="Europe/Berlin", **kw)  # type: ignore[arg-type]
+    assert again.skipped and not again.processed
+    other = run_batch([rec], **kw)  # type: ignore[arg-type]
+    assert other.processed
+    doc = json.loads(next(out.glob("*/result.json")).read_text())
+    assert doc["ingest"]["start_time_utc"].startswith("2026-06-01T10:00:00.25")

@@ -62,6 +62,8 @@ class JobSpec:
     driveline: str | None = None
     sn: str | None = None
     job: str = "report"
+    #: the logging PC's IANA time zone (``--timezone``; None: the map's)
+    timezone: str | None = None
 
 
 def report_available() -> bool:
@@ -167,7 +169,7 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
         from pipelines.config import load_config
 
         dl = load_config(spec.driveline).driveline
-    ing = ingest(spec.recording, spec.signals)
+    ing = ingest(spec.recording, spec.signals, timezone=spec.timezone)
     table = ing.table
     if len(table) == 0 or "torque" not in table.columns:
         raise PtoidError(f"recording {spec.recording}: the map gives no torque channel")
@@ -203,7 +205,12 @@ def _internal_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str
 def _report_job(spec: JobSpec, folder: Path) -> tuple[dict[str, Any], dict[str, float]]:
     from pipelines.products.report import make_report
 
-    res = make_report(spec.recording, spec.signals, folder, driveline=spec.driveline,
+    signals: Any = spec.signals
+    if spec.timezone is not None:
+        from pipelines.recordings.timezones import map_with_timezone
+
+        signals = map_with_timezone(spec.signals, spec.timezone)
+    res = make_report(spec.recording, signals, folder, driveline=spec.driveline,
                       model=spec.model, sn=spec.sn)
     row = dict(res.summary_row())
     timing = {}

@@ -178,8 +178,8 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
               job: str = "auto", force: bool = False, retry_failed: bool = False,
               progress: bool = True, stream: TextIO | None = None,
               html: bool = True,
-              tls: tuple[str | None, str | None, str | None] = (None, None, None)
-              ) -> BatchResult:
+              tls: tuple[str | None, str | None, str | None] = (None, None, None),
+              timezone: str | None = None) -> BatchResult:
     """Process recordings into ``out``: one report folder each plus the summary.
 
     Parameters
@@ -203,6 +203,9 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
         encryption then required).
     driveline, model, sn :
         As ``ptoid report`` (``--driveline``, ``--model``, ``--sn``).
+    timezone : str, optional
+        IANA zone of the logging PC (``--timezone``): overrides every map's ``[recording]
+        timezone``; part of the settings (a result of another zone is redone).
     job : {"auto", "report", "internal"}
         ``report``: :func:`pipelines.products.report.make_report`; ``internal``: ingest → fit →
         fatigue → result.json without figures; ``auto``: report if available.
@@ -257,6 +260,10 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
             raise BatchError(f"signals map {signals}: no such file")
         sig_fp[str(fixed_map)] = _map_fingerprint(fixed_map)  # ConfigError: usage error
     base_settings = _settings(model, driveline, sn, job)
+    if timezone is not None:  # part of the settings: a result of another zone is redone
+        from pipelines.recordings.timezones import check_zone
+
+        base_settings["timezone"] = check_zone(timezone)
     names = folder_names(paths)
 
     claim(out_p, adopt=force)  # a folder of a user's files: refused before any write
@@ -299,7 +306,7 @@ def run_batch(inputs: list[str] | list[Path], *, out: str | os.PathLike[str],
             settings = {**base_settings, "map": sig_fp[str(smap)]}
             sh = text_hash(settings)
             spec = JobSpec(str(p), name, str(out_p), str(smap), h, sh, settings, model,
-                           driveline, sn, job)
+                           driveline, sn, job, timezone)
             if commit_pending(out_p, name, h, sh, str(p)):
                 skipped.append(name)  # finished before; only its final write had failed
                 continue
