@@ -7,7 +7,9 @@ suffixes.
 
 from __future__ import annotations
 
-#: CAN logs (python-can formats; frames decoded through the DBC of the channel map)
+#: CAN logs (python-can formats; frames decoded through the DBC of the channel map); an
+#: ``.mf4`` without CAN bus logging holds decoded signals and is a table, told by its channel
+#: groups (:func:`pipelines.recordings.io.mf4_signals.is_bus_log`)
 CAN_SUFFIXES = (".blf", ".asc", ".log", ".trc", ".mf4")
 #: DAQ tables / saved signal tables
 TABLE_SUFFIXES = (".csv", ".parquet", ".pq")
