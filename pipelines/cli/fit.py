@@ -58,9 +58,9 @@ def register(subparsers: Any) -> None:
                    "speed sensors' error level; 0: offset and linear drift only)")
     p.add_argument("--torque-calibration", type=float, default=None, metavar="PERCENT",
                    help="relative standard uncertainty of the torque transducers' gain, %% "
-                   "(default 0.289 = 0.5/sqrt(3): class 0.5, rectangular); added to the intervals of k, c, the slip torque "
-                   "and the inertias (not of the natural frequency, which does not depend on "
-                   "it)")
+                   "(default 0.289 = 0.5/sqrt(3): class 0.5, rectangular); added to the "
+                   "intervals of k, c, the slip torque and the inertias (not of the natural "
+                   "frequency, which does not depend on it)")
     from pipelines.cli._budget import add_budget_option
 
     add_budget_option(p)
