@@ -84,10 +84,9 @@ except ImportError:  # pragma: no cover - depends on the environment
     _isal = None
 
 
-#: the most bytes one log container may inflate to at the default memory budget (vendor
-#: loggers write 128 KiB); more is a damaged header or a decompression bomb, and is never
-#: allocated. In force: :attr:`pipelines.recordings.budget.MemoryBudget.container_bytes`
-MAX_INFLATED = 1 << 26
+# the most bytes one log container may inflate to (vendor loggers write 128 KiB; 64 MiB at
+# the default memory budget) is :attr:`pipelines.recordings.budget.MemoryBudget.
+# container_bytes`: more is a damaged header or a decompression bomb, and is never allocated
 
 
 def inflate(payload: bytes, usize: int) -> bytes:
@@ -102,8 +101,8 @@ def inflate(payload: bytes, usize: int) -> bytes:
     Raises
     ------
     zlib.error
-        The data do not decompress, or declare or hold more than :data:`MAX_INFLATED`
-        or ``usize`` bytes (the cap: :mod:`pipelines.recordings.budget`).
+        The data do not decompress, or declare or hold more than the memory budget's
+        container cap (:mod:`pipelines.recordings.budget`) or ``usize`` bytes.
     """
     cap = budget.current()
     if not 0 <= usize <= cap.container_bytes:

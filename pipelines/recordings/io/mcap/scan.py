@@ -389,10 +389,9 @@ class Scanner:
         self.log.damage.append(dmg)
 
 
-#: the most bytes one chunk may decompress to at the default memory budget (writers use
-#: 1-64 MiB): more is a damaged header or a decompression bomb, and is never allocated. In
-#: force: :attr:`pipelines.recordings.budget.MemoryBudget.chunk_bytes`
-MAX_CHUNK = 1 << 28
+# the most bytes one chunk may decompress to (writers use 1-64 MiB; 256 MiB at the default
+# memory budget) is :attr:`pipelines.recordings.budget.MemoryBudget.chunk_bytes`: more is a
+# damaged header or a decompression bomb, and is never allocated
 
 
 def _decompress(compression: str, data: bytes, usize: int) -> bytes:
