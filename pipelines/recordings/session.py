@@ -97,7 +97,7 @@ def open_input(recordings: list[str], session: str | None = None) -> Path | Sess
     files = expand(recordings, session)
     if len(files) == 1:
         return files[0]
-    return Session(files, name=session)
+    return Session(files, name=None if session is None else f"{session} ({len(files)} files)")
 
 
 @dataclass
