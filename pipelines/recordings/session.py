@@ -195,9 +195,13 @@ class Session:
             if w and not zone_warned:
                 warnings.extend(w)
                 zone_warned = True
-            for s in series.values():
-                if shift:
-                    s.time = np.asarray(s.time, np.int64) - shift
+            if shift:  # one shifted array per shared time array (a message's signals)
+                done: dict[int, np.ndarray] = {}
+                for s in series.values():
+                    key = id(s.time)
+                    if key not in done:
+                        done[key] = np.asarray(s.time, np.int64) - shift
+                    s.time = done[key]
             times = [np.asarray(series[n].time) for n in names if n in series and
                      len(series[n])]
             if not times:
@@ -241,7 +245,10 @@ class Session:
                 next((p.j19 for p in parts if p.j19), None))
 
     def _stitch(self, parts: list[_Part], names: list[str]) -> dict[str, SignalSeries]:
+        """Each source's samples of every file, in the files' order; the signals of one
+        message keep sharing one time array (the ingest step checks and plans it once)."""
         out: dict[str, SignalSeries] = {}
+        joined: dict[tuple[int, ...], np.ndarray] = {}
         for n in names:
             have = [p.series[n] for p in parts if n in p.series]
             if not have:
@@ -259,8 +266,10 @@ class Session:
                  np.asarray(s.source_address) for s in have]).astype(
                     np.asarray(next(s.source_address for s in have
                                     if s.source_address is not None)).dtype)
-            out[n] = SignalSeries(n, np.concatenate([np.asarray(s.time, np.int64)
-                                                     for s in have]),
+            key = tuple(id(s.time) for s in have)
+            if key not in joined:
+                joined[key] = np.concatenate([np.asarray(s.time, np.int64) for s in have])
+            out[n] = SignalSeries(n, joined[key],
                                   np.concatenate([np.asarray(s.value, np.float64)
                                                   for s in have]),
                                   first.unit, flag, sa, first.is_state, first.choices)
