@@ -464,7 +464,8 @@ class FitResult:
             for c in sorted(self.candidates,
                             key=lambda c: (not c["success"],
                                            c.get("bic_eff", c.get("bic")) or np.inf)):
-                b = c.get("bic_eff", c.get("bic"))
+                # an unsuccessful candidate has no effective-sample BIC to compare with
+                b = c.get("bic_eff", c.get("bic")) if c["success"] else None
                 bic = f"{b:.2f}" if b is not None else "—"
                 why = c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))
                 lines.append(f"    {c['model']:<17s} BIC {bic:>12s}  {why}")
