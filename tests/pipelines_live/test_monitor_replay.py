@@ -134,8 +134,8 @@ def test_dead_bus_hints_per_interface() -> None:
 def test_bad_combinations(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rec = str(DATA / "slip.blf")
     assert main(["monitor", "--replay", rec, "--from", rec]) == 2
-    assert "give one of --interface, --replay FILE or --from FILE; found --from and " \
-        "--replay" in capsys.readouterr().err
+    assert "give one of --interface, --replay FILE, --from FILE or --follow FILE; found " \
+        "--from and --replay" in capsys.readouterr().err
     assert main(["monitor", "--from", rec, "--rate", "2"]) == 2
     assert "--rate and --loop go with --replay RECORDING" in capsys.readouterr().err
     lone = tmp_path / "lone.blf"
