@@ -1,5 +1,6 @@
 """The harness of the hostile-input corpus: run ``ptoid`` from process start under a memory
-budget, measure the peak RSS of the process tree, and snapshot folders before and after.
+budget, measure the peak RSS of the command and of each of its worker processes (the
+budget is per process), and snapshot folders before and after.
 
 * :func:`run_cli` starts ``python -m pipelines.cli.main ARGS`` with ``PTOID_MEMORY_BUDGET``
   set, through a small launcher (:data:`LAUNCHER`) that forks, execs it and waits for it with
@@ -30,7 +31,7 @@ from types import ModuleType
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "data" / "synthetic"
 DBC = REPO / "data" / "dbc"
-#: the budget every case runs under, and the peak the process tree must stay below
+#: the budget every case runs under, and the peak no process of the command may reach
 BUDGET = "1GiB"
 BUDGET_MB = 1024
 
@@ -122,7 +123,8 @@ def assert_clean_error(run: Run, command: str, *fragments: str, rc: int = 2) -> 
 
 
 def assert_bounded(run: Run) -> None:
-    """The process tree's peak RSS stayed under the budget."""
+    """No process of the command (main or worker) reached the budget: ``ru_maxrss`` of a
+    waited-for tree is the largest peak of any process in it."""
     assert run.peak_mb < BUDGET_MB, f"{run.args}: peak {run.peak_mb:.0f} MB"
 
 

@@ -1,6 +1,7 @@
 """The hostile-input corpus (issue 13 item 9): every case runs ``ptoid`` from process start
 under a 1 GiB memory budget and asserts its exit code, a one-line message without a
-traceback, the process tree's peak RSS under the budget, and that nothing outside the
+traceback, the peak RSS of the command and of each worker under the budget (a budget is
+per process), and that nothing outside the
 command's own outputs changed (every file of the case folder hashed before and after).
 
 Bombs (BLF zlib, a BLF container over the budget's cap, MCAP zstd, .csv.gz, .asc.gz, a line
