@@ -154,3 +154,24 @@ def test_csv_text_beyond_the_budget(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     assert f"{p}: its CSV text (decompressed; pandas needs about 7x the text in memory) " \
         "would exceed the 97.7 KiB of text allowed by the memory budget of 2 GiB" in \
         capsys.readouterr().err
+
+
+def test_batch_workers_inherit_the_budget_and_retry_a_refusal(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--memory-budget reaches a batch's pool worker (through the environment); a refusal is
+    the recording's error in the summary, marked for the next run to retry."""
+    p, m = _grid_table(tmp_path, 1000.0)  # 1 M samples of 3 channels
+    m.rename(tmp_path / "long.csv.signals.toml")
+    out = tmp_path / "out"
+    assert main(["batch", str(p), "--out", str(out), "--model", "linear", "--workers", "1",
+                 "--job", "internal", "--memory-budget", "400MiB"]) == 1
+    capsys.readouterr()
+    err = pd.read_csv(out / "summary.csv").set_index("name").loc["long.csv", "error"]
+    assert "a grid of 1,000,001 samples of 3 channel(s)" in err
+    assert "would exceed the 898,779 samples allowed by the memory budget of 400 MiB (from " \
+        "--memory-budget 400MiB)" in err
+    import json
+
+    doc = json.loads((out / "_batch" / "errors" / "long.csv.json").read_text())
+    assert doc["transient"] is True and doc["error_type"] == "MemoryBudgetError"
+    assert doc["pid"] != os.getpid()  # analysed in the worker, which had the budget
