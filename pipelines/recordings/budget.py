@@ -16,6 +16,7 @@ a line of a text log or CSV           min(1 MiB, B / 1024)                      
 CSV text (after .gz)                  (B − 256 MiB) / 8                         224 MiB
 Parquet table, uncompressed           (B − 256 MiB) / 4                         448 MiB
 CAN frames of one recording           (B − 256 MiB) / 4 of frame table          448 MiB
+MCAP samples decoded                  (B − 256 MiB) / 4, 120 B per sample       3.9 M
 resampled grid (rate_hz × duration)   (B − 256 MiB) / (24 + 48 × channels) B    11.2 M
 ====================================  ========================================  ============
 

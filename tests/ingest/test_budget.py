@@ -44,6 +44,9 @@ def test_the_default_caps_are_the_documented_ones() -> None:
     assert b.line_bytes == MIB and b.text_table_bytes == 224 * MIB
     assert b.frame_bytes == 448 * MIB and b.parquet_bytes == 448 * MIB
     assert b.grid_samples(3) == 11_184_810  # 3.1 h at 1 kHz
+    from pipelines.recordings.io.mcap.reader import SAMPLE_BYTES
+
+    assert b.frame_bytes // SAMPLE_BYTES == 3_914_516  # MCAP samples (the docstring's 3.9 M)
     half = MemoryBudget(GIB)  # everything scales down with the budget
     assert half.container_bytes == 32 * MIB and half.chunk_bytes == 128 * MIB
     assert half.text_table_bytes == 96 * MIB and half.grid_samples(3) == 4_793_490
@@ -175,3 +178,22 @@ def test_batch_workers_inherit_the_budget_and_retry_a_refusal(
     doc = json.loads((out / "_batch" / "errors" / "long.csv.json").read_text())
     assert doc["transient"] is True and doc["error_type"] == "MemoryBudgetError"
     assert doc["pid"] != os.getpid()  # analysed in the worker, which had the budget
+
+
+def test_mcap_samples_beyond_the_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks each under their cap can still hold more samples than the budget: counted
+    while read (every 4096 messages)."""
+    from pipelines.recordings.io.mcap import reader
+    from pipelines.recordings.io.mcap.reader import read_mcap
+
+    rec = DATA / "linear.mcap"
+    src = ["/rig/torque.value"]
+    sig, _ = read_mcap(rec, src)
+    n = len(sig[src[0]].value)
+    monkeypatch.setattr(reader, "BUDGET_EVERY", 64)
+    # room for a third of the samples
+    monkeypatch.setattr(MemoryBudget, "frame_bytes",
+                        property(lambda self: n // 3 * reader.SAMPLE_BYTES))
+    with pytest.raises(MemoryBudgetError, match=r"linear.mcap: its decoded samples \([\d,]+ "
+                       r"so far, about 120 bytes each while read\) would exceed the"):
+        read_mcap(rec, src)

@@ -43,6 +43,12 @@ _TIME_SOURCES = ("log_time", "publish_time", "header")
 _EPOCH_2000_NS = 946_684_800 * 1_000_000_000
 #: mcap_contents lists the elements of short arrays without sample times (joint arrays).
 _LIST_ELEMENTS = 16
+#: bytes a decoded sample holds while the file is read (a Python float and its time in
+#: lists, the chunk and its messages, then the arrays; measured: 115 reading the 1.8 M samples
+#: of a 5-minute ``ptoid simulate`` MCAP): the memory budget's frame share bounds their number
+SAMPLE_BYTES = 120
+#: messages between two checks of the decoded samples against the memory budget
+BUDGET_EVERY = 4096
 
 
 class _Skip(Exception):
@@ -104,6 +110,8 @@ class _TopicHandler:
 
     def __call__(self, log_time: int, publish_time: int, data: bytes, offset: int) -> None:
         self.received += 1
+        if self.received % BUDGET_EVERY == 0:
+            self.reader.check_budget()
         try:
             obj = self.decode(data)
         except Exception as exc:  # noqa: BLE001 - any decoder's failure
@@ -251,6 +259,25 @@ class _Reader:
         h = _TopicHandler(self, channel, schema, decode, mine)
         self.handlers[channel.id] = h
         return h
+
+    def check_budget(self) -> None:
+        """Refuse a file whose decoded samples would not fit the memory budget (many small
+        chunks each under the chunk cap can still hold billions of samples).
+
+        Raises
+        ------
+        MemoryBudgetError
+            Naming the file, the samples so far and the budget.
+        """
+        from pipelines.recordings import budget
+
+        n = sum(len(tg.values) for tg in self.targets.values())
+        cap = budget.current()
+        if n * SAMPLE_BYTES > cap.frame_bytes:
+            raise cap.refuse(self.path, f"its decoded samples ({n:,} so far, about "
+                             f"{SAMPLE_BYTES} bytes each while read)",
+                             f"{budget.format_size(cap.frame_bytes)} of samples",
+                             "read fewer sources, or give more memory")
 
     def check_bound(self) -> None:
         for src in self.targets:
