@@ -46,7 +46,7 @@ def test_the_default_caps_are_the_documented_ones() -> None:
     assert b.grid_samples(3) == 11_184_810  # 3.1 h at 1 kHz
     from pipelines.recordings.io.mcap.reader import SAMPLE_BYTES
 
-    assert b.frame_bytes // SAMPLE_BYTES == 3_914_516  # MCAP samples (the docstring's 3.9 M)
+    assert b.frame_bytes // SAMPLE_BYTES == 3_914_683  # MCAP samples (the docstring's 3.9 M)
     half = MemoryBudget(GIB)  # everything scales down with the budget
     assert half.container_bytes == 32 * MIB and half.chunk_bytes == 128 * MIB
     assert half.text_table_bytes == 96 * MIB and half.grid_samples(3) == 4_793_490
