@@ -134,12 +134,14 @@ def test_a_gzip_table_of_zeros_is_refused_within_the_budget(tmp_path: Path) -> N
         for _ in range(200):
             fh.write(b"0" * (1 << 20))
     probe = (
-        "import json, resource, sys\n"
+        "import json, sys\n"
         "from pipelines.cli.main import main\n"
-        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "def hwm():  # KiB: this process's own high water mark (not the parent's)\n"
+        "    return int(next(x for x in open('/proc/self/status')\n"
+        "                    if x.startswith('VmHWM')).split()[1])\n"
+        "base = hwm()\n"
         "rc = main(['fatigue', sys.argv[1]])\n"
-        "print(json.dumps({'rc': rc, 'peak_mb': (resource.getrusage("
-        "resource.RUSAGE_SELF).ru_maxrss - base) / 1024}))\n")
+        "print(json.dumps({'rc': rc, 'peak_mb': (hwm() - base) / 1024}))\n")
     r = subprocess.run([sys.executable, "-c", probe, str(p)], capture_output=True, text=True,
                        cwd=REPO, env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"),
                        timeout=120)

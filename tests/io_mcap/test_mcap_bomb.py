@@ -14,16 +14,18 @@ REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "data" / "synthetic"
 
 PROBE = r'''
-import json, resource, sys
+import json, sys
 from pipelines.recordings.io.mcap.reader import read_mcap
 from pipelines.recordings.io.frames import RecordingError
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def hwm():  # KiB: this process's own high water mark (ru_maxrss starts at the parent's)
+    return int(next(x for x in open('/proc/self/status') if x.startswith('VmHWM')).split()[1])
+base = hwm()
 try:
     sig, rep = read_mcap(sys.argv[1], ["/rig/torque.value"], salvage=sys.argv[2] == "1")
     out = {"samples": len(sig["/rig/torque.value"].value), "damage": str(rep.damage)}
 except RecordingError as exc:
     out = {"error": str(exc)}
-out["peak_mb"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) / 1024
+out["peak_mb"] = (hwm() - base) / 1024
 print(json.dumps(out))
 '''
 
