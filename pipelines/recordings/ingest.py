@@ -229,7 +229,8 @@ def _wall_clock_shift(p: Path, kind: str, smap: SignalMap, rep: ReadReport,
     from pipelines.recordings.timezones import is_wall_clock, wall_clock_offset_ns
 
     name = p.name.lower().removesuffix(".gz")
-    if kind != "can" or not is_wall_clock(name) or rep.start_time_ns is None:
+    wall = is_wall_clock(name) if rep.wall_clock is None else rep.wall_clock
+    if kind != "can" or not wall or rep.start_time_ns is None:
         return 0
     if smap.timezone is None:
         warnings.append(f"{p.name}: the start time is the logging PC's wall clock ("
@@ -481,7 +482,8 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         start_abs = dt.datetime.fromtimestamp(t_start / 1e9, tz=dt.UTC).isoformat()
     from pipelines.recordings.timezones import clock_metadata
 
-    clock = clock_metadata(p.name, kind, int(t_start) if start_abs else None, smap.timezone)
+    clock = clock_metadata(p.name, kind, int(t_start) if start_abs else None, smap.timezone,
+                           wall=rep.wall_clock)
     attrs = {"source": str(p), "rate_hz": float(rate), "start_time_utc": start_abs,
              "start_time_ns": int(t_start), "timezone": clock["timezone"],
              "utc_offset": clock["utc_offset"], "clock": clock["clock"]}

@@ -8,7 +8,8 @@ BLF, ASC, TRC      the logging PC's local wall clock, no zone stated (BLF's SYST
                    channel map's ``[recording] timezone`` or ``--timezone``; without a zone
                    the wall clock is shown as if it were UTC, and a warning says so
 candump, CSV, MF4  Unix epoch times (UTC) as the loggers write them; a zone only says how
-                   to show the start
+                   to show the start. An MF4 bus log whose header has the local-time flag
+                   (python-can's writer) is a wall clock, as BLF
 MCAP, tables       as the file states (MCAP log times are ns since the epoch)
 =================  ==========================================================================
 
@@ -73,9 +74,11 @@ def offset_text(utc_ns: int, zone: str) -> str:
     return f"{sign}{minutes // 60:02d}:{minutes % 60:02d}"
 
 
-def clock_metadata(name: str, kind: str, start_utc_ns: int | None, zone: str | None
-                   ) -> dict[str, str | None]:
-    """The ``timezone`` metadata of a signal table.
+def clock_metadata(name: str, kind: str, start_utc_ns: int | None, zone: str | None,
+                   wall: bool | None = None) -> dict[str, str | None]:
+    """The ``timezone`` metadata of a signal table (``wall``: what the file itself says of
+    its clock, :attr:`~pipelines.recordings.io.frames.ReadReport.wall_clock`; None: the
+    format's default).
 
     Returns
     -------
@@ -86,7 +89,7 @@ def clock_metadata(name: str, kind: str, start_utc_ns: int | None, zone: str | N
     """
     if start_utc_ns is None:
         clock = "relative"
-    elif kind == "can" and is_wall_clock(name):
+    elif kind == "can" and (is_wall_clock(name) if wall is None else wall):
         clock = "wall clock"
     else:
         clock = "epoch"

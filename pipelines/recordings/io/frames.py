@@ -192,6 +192,10 @@ class ReadReport:
     reader : str
         The reader that read the file (``ptoid BLF``, ``python-can SqliteReader
         (can.io.sqlite)`` for a format only python-can or one of its plugins reads).
+    wall_clock : bool or None
+        Whether the file itself states its start as a wall clock without a zone (an MF4
+        header with the local-time flag: True; with UTC: False); None: the format's default
+        (:mod:`pipelines.recordings.timezones`).
     """
 
     source: str
@@ -202,6 +206,7 @@ class ReadReport:
     damage: str = ""
     start_time_ns: int | None = None
     reader: str = ""
+    wall_clock: bool | None = None
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form."""

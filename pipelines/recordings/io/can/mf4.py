@@ -20,7 +20,9 @@ channel there); a group without ``BusChannel`` is bus ``"1"``.
 Times: the header's start (``HD.abs_time``, ns) plus each record's master time (s);
 ``report.start_time_ns`` is the first frame's.
 A header with the local-time flag set (python-can's writer) states the logging PC's wall
-clock without a zone; it is read as if UTC, as BLF and ASC starts are.
+clock without a zone (``ReadReport.wall_clock``): it is placed in UTC by ``--timezone`` or
+``[recording] timezone`` as BLF and ASC starts are, and shown as if UTC with a warning
+without one. Without the flag ``abs_time`` is UTC (MDF 4.1, HD block).
 """
 
 from __future__ import annotations
@@ -280,6 +282,7 @@ class MF4Reader(CanLogReader):
                         "its channels by name; remove the channel map's dbc to read it so")
                 return
             start = start_ns(mdf)
+            self.report.wall_clock = bool(int(mdf.header.time_flags) & 1)  # local time
             self.absolute = True
             block = max(1, min(BLOCK, self.chunk_frames))
             streams = [GroupStream(mdf, g, start, block) for g in groups]
