@@ -139,6 +139,10 @@ class IngestReport:
     #: the start's clock (:func:`pipelines.recordings.timezones.clock_metadata`): ``clock``
     #: ("wall clock", "epoch", "relative"), ``timezone`` (IANA name or None), ``utc_offset``
     clock: dict[str, Any] = field(default_factory=dict)
+    #: split files read as one recording (:class:`~pipelines.recordings.session.Session`):
+    #: one entry per file in time order (``file``, ``start_utc``, ``start_s``/``end_s`` on
+    #: the table's time axis, ``frames``, ``gap_before_s``); empty for one file
+    session: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -147,7 +151,8 @@ class IngestReport:
                 "start_time_utc": self.start_time_utc, "clock": dict(self.clock),
                 "channels": [c.to_dict() for c in self.channels], "unknown": self.unknown,
                 "warnings": list(self.warnings),
-                **({"j1939": self.j1939} if self.j1939 else {})}
+                **({"j1939": self.j1939} if self.j1939 else {}),
+                **({"session": list(self.session)} if self.session else {})}
 
     def summary(self) -> str:
         """A few readable lines."""
@@ -498,6 +503,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         report.warnings.extend(j1939_warnings(report.j1939))
     if isinstance(path, Session):
         path.annotate(attrs, t_start, float(rate), n)
+        report.session = list(attrs["session"])
     return IngestResult(cols, attrs, report)
 
 

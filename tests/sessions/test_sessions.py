@@ -120,6 +120,10 @@ def test_gap_reported_and_counted_across(tmp_path: Path, messages: list, smap: P
                for w in res.report.warnings)
     gap = tab.attrs["session"][2]["gap_before_s"]
     assert 0.299 < gap < 0.302
+    # the ingest report (its JSON, the HTML report's Ingest section) lists the files
+    assert res.report.session == tab.attrs["session"]
+    assert [Path(x["file"]).name for x in res.report.to_dict()["session"]] == [
+        "run_000.blf", "run_001.blf", "run_002.blf"]
     torque = tab["torque"].to_numpy()
     assert np.isnan(torque).sum() > 250
     keep = count_mask(tab)
@@ -218,3 +222,14 @@ def test_session_of_decoded_signal_mf4_files(tmp_path: Path) -> None:
     np.testing.assert_allclose(ses["torque"].to_numpy()[:10], tq[:10] * 1000.0, rtol=1e-12)
     assert ses.attrs["start_time_utc"] == ref.attrs["start_time_utc"] == start.isoformat()
     assert [Path(r["file"]).name for r in ses.attrs["session"]] == ["a.mf4", "b.mf4"]
+
+
+def test_report_lists_the_session_files(tmp_path: Path, messages: list, smap: Path) -> None:
+    from pipelines.products.report.core import make_report
+
+    _joined, pieces = _split(tmp_path, messages, own_start=True)
+    make_report(Session(pieces[::-1]), smap, tmp_path / "rep", operating_point=False)
+    page = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    assert "Files of the session" in page
+    at = [page.index(f"<td>run_{k:03d}.blf</td>") for k in range(3)]
+    assert at == sorted(at)  # in time order, whatever order they were given in

@@ -588,6 +588,12 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
     chrows = [[c.channel, c.source, c.unit, c.times.get("samples"),
                f"{100 * c.valid_share:.1f} %"] for c in ir.channels]
     body = H.table(["channel", "source", "unit", "samples", "valid"], chrows)
+    if ir.session:  # split files read as one recording
+        srows = [[Path(x["file"]).name, x.get("start_utc"), x.get("start_s"), x.get("end_s"),
+                  x.get("frames"), x.get("gap_before_s")] for x in ir.session]
+        body += ("<h3>Files of the session</h3>"
+                 + H.table(["file", "start (UTC)", "from (s)", "to (s)", "frames",
+                            "gap before (s; negative: overlap trimmed)"], srows))
     body += D.j1939_html(ir.j1939)
     if res.notes:
         body += ('<h3>Warnings and notes</h3><ul class="warn">'
