@@ -503,7 +503,7 @@ def ingest(path: str | os.PathLike[str], signals: SignalMap | str | os.PathLike[
         report.warnings.extend(j1939_warnings(report.j1939))
     if isinstance(path, Session):
         path.annotate(attrs, t_start, float(rate), n)
-        report.session = list(attrs["session"])
+        report.session = list(path.provenance)
     return IngestResult(cols, attrs, report)
 
 
