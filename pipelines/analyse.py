@@ -194,9 +194,15 @@ def analyse_table(table: pd.DataFrame, report: IngestReport | None = None, *,
             LOG.debug("ingest: %s", w)
     if fit:
         from ident.fit import fit as run_fit
+        from pipelines.recordings import budget
 
         t0 = time.perf_counter()
         try:
+            mb = budget.current()
+            if len(work) > mb.fit_rows:
+                raise mb.refuse(recording, f"fitting {len(work):,} rows", f"{mb.fit_rows:,} "
+                                "rows", "fit a shorter span or at a lower [resample] rate_hz, "
+                                "or raise the budget")
             out.fit = run_fit(work, model, driveline=driveline, **fit_options)
             LOG.info("fit: %s in %.2f s (%s)", out.fit.model, time.perf_counter() - t0,
                      ", ".join(f"{k} {v:.2f} s" for k, v in out.fit.timing_s.items()))

@@ -18,6 +18,7 @@ Parquet table, uncompressed           (B − 256 MiB) / 4                       
 CAN frames of one recording           (B − 256 MiB) / 4 of frame table          448 MiB
 MCAP samples decoded                  (B − 256 MiB) / 4, 120 B per sample       3.9 M
 resampled grid (rate_hz × duration)   (B − 256 MiB) / (24 + 48 × channels) B    11.2 M
+rows of a table fitted (ident.fit)    (B − 384 MiB) / 256 B                     6.8 M
 ====================================  ========================================  ============
 
 (the grid row: samples, for three channels: 3.1 h at 1 kHz)
@@ -29,8 +30,11 @@ sample at its peak (2 M samples 416 MB, 20 M samples 2.99 GB: interpolation plan
 the table and the Parquet writer's copy), so 24 + 48 per channel; a CSV table costs about 7×
 its text (63 MB of text peaked at 558 MB: pandas reads the cells as strings first, to name a
 bad cell), so 1/8 of what is left. A container or chunk is held with its decoded frames
-(about 3× its size), so they get small fractions. These are the allocations a file can
-direct; what the identification then needs on a long record is not bounded here.
+(about 3× its size), so they get small fractions. The fit (``ptoid fit``, ``report``,
+``batch``): peak RSS of ``ptoid fit`` of a ``ptoid simulate`` backlash record at 1 kHz,
+490 MB for 10 min, 1034 MB for 1 h, i.e. about 360 MB before the table and 181 bytes per row;
+:data:`FIT_RESERVED` and :data:`FIT_BYTES_ROW` keep a margin for the forked candidate
+workers (at 2 GiB: 6.8 M rows, 1.9 h at 1 kHz, a peak of about 1.6 GB).
 
 Exceeding a cap is a :class:`MemoryBudgetError` naming the file, what it would take and the
 budget (one line, before the allocation); ``salvage`` reads what fits (a reader that can
@@ -55,6 +59,8 @@ RESERVED = 256 << 20
 MIN_BUDGET = 320 << 20
 #: grid bytes per sample at the ingest's peak: per sample, and per channel on top
 GRID_BYTES_SAMPLE, GRID_BYTES_CHANNEL = 24, 48
+#: the fit: kept for the interpreter, numba and lmfit, bytes; and the peak's bytes per row
+FIT_RESERVED, FIT_BYTES_ROW = 384 << 20, 256
 #: CSV text read by pandas, the budget's share per byte of text
 CSV_BYTES_PER_TEXT_BYTE = 8
 
@@ -151,6 +157,11 @@ class MemoryBudget:
     def grid_samples(self, channels: int) -> int:
         """Most samples of a resampled grid of ``channels`` channels."""
         return self._free // (GRID_BYTES_SAMPLE + GRID_BYTES_CHANNEL * max(int(channels), 1))
+
+    @property
+    def fit_rows(self) -> int:
+        """Most rows of a signal table that the identification (``ident.fit``) may take."""
+        return max(self.total - FIT_RESERVED, 0) // FIT_BYTES_ROW
 
     def describe(self) -> str:
         """``the memory budget of 2 GiB (default; --memory-budget or PTOID_MEMORY_BUDGET)``."""

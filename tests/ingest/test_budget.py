@@ -47,6 +47,7 @@ def test_the_default_caps_are_the_documented_ones() -> None:
     from pipelines.recordings.io.mcap.reader import SAMPLE_BYTES
 
     assert b.frame_bytes // SAMPLE_BYTES == 3_914_683  # MCAP samples (the docstring's 3.9 M)
+    assert b.fit_rows == 6_815_744  # rows a fit may take (1.9 h at 1 kHz)
     half = MemoryBudget(GIB)  # everything scales down with the budget
     assert half.container_bytes == 32 * MIB and half.chunk_bytes == 128 * MIB
     assert half.text_table_bytes == 96 * MIB and half.grid_samples(3) == 4_793_490
@@ -197,3 +198,16 @@ def test_mcap_samples_beyond_the_budget(monkeypatch: pytest.MonkeyPatch) -> None
     with pytest.raises(MemoryBudgetError, match=r"linear.mcap: its decoded samples \([\d,]+ "
                        r"so far, about 120 bytes each while read\) would exceed the"):
         read_mcap(rec, src)
+
+
+def test_a_fit_beyond_the_budget_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """The fit's rows are capped too (about 181 B per row measured on ptoid fit); the
+    3 000-row record fits at the default and is refused, before fitting, at 384.5 MiB."""
+    rec = str(Path(__file__).resolve().parents[2] / "data" / "synthetic" / "backlash.blf")
+    assert MemoryBudget(int(384.5 * MIB)).fit_rows == 2048
+    assert main(["fit", rec, "--memory-budget", "384.5MiB"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"ptoid fit: error: {rec}: fitting 2,999 rows would exceed the 2,048 rows allowed by "
+        "the memory budget of 384.5 MiB (from --memory-budget 384.5MiB): fit a shorter span "
+        "or at a lower [resample] rate_hz, or raise the budget")
