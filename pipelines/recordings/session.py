@@ -236,13 +236,12 @@ class Session:
                                 f"and {b.path.name}; the fatigue count continues across it, "
                                 "the fit splits there when the grid holds NaN")
             b.gap_before = gap
-        if any(p.j19 for p in parts[1:]):
-            warnings.append("session: J1939 faults and EC1 are those of the first file that "
-                            "has them")
+        from pipelines.recordings.io.can.j1939_read import merge_info
+
         self._parts = parts
         return (self._stitch(parts, names), self._report(parts), _sum(parts),
                 True, {k: v for p in reversed(parts) for k, v in p.hints.items()},
-                next((p.j19 for p in parts if p.j19), None))
+                merge_info([p.j19 for p in parts]))
 
     def _stitch(self, parts: list[_Part], names: list[str]) -> dict[str, SignalSeries]:
         """Each source's samples of every file, in the files' order; the signals of one

@@ -729,3 +729,29 @@ def test_map_keys_are_checked(extra: str, channel: str, message: str) -> None:
     bad = '[channels.drive_torque]\nsource = "E.P"\nunit = "%"\nreference_torque = -1\n'
     with pytest.raises(ConfigError, match="reference_torque: expected a positive finite"):
         signal_map_from_dict(tomllib.loads(bad), source="m.toml")
+
+
+def test_session_of_split_files_merges_the_j1939_layer(tmp_path: Path) -> None:
+    """A logger's two files (cut at 6.1 s, inside the 4-8 s stretch of DM1 BAMs): the
+    session's DM1 faults, EC1 and transport counts are the joined recording's."""
+    from pipelines.recordings.ingest import ingest
+    from pipelines.recordings.session import Session
+
+    rec, _ = engine_log(tmp_path)
+    ms = list(can.BLFReader(str(rec)))
+    cut = T0 + 6.1
+    first = write(tmp_path / "run_000.blf", [m for m in ms if m.timestamp < cut])
+    second = write(tmp_path / "run_001.blf", [m for m in ms if m.timestamp >= cut])
+    smap = write_map(tmp_path)
+    joined = ingest(rec, smap).report.j1939
+    split = ingest(Session([second, first]), smap).report.j1939
+    key = ("source_address", "spn", "fmi", "occurrence_count", "max_occurrence_count",
+           "messages", "active_at_end")
+    assert [{k: f[k] for k in key} for f in split["dm1"]] == [
+        {k: f[k] for k in key} for f in joined["dm1"]]
+    assert len(split["dm1"]) == 2  # SPN 110 in both files, SPN 520000 in both
+    for a, b in zip(split["dm1"], joined["dm1"], strict=True):
+        assert abs(a["first_s"] - b["first_s"]) < 1e-5 and abs(a["last_s"] - b["last_s"]) < 1e-5
+    assert split["reference_torque_Nm"] == joined["reference_torque_Nm"] == {"0x00": [2300.0]}
+    for k in ("sessions", "bam", "delivered"):
+        assert split["transport"][k] == joined["transport"][k], k

@@ -68,6 +68,45 @@ class J1939Info:
                     or self.reference_torques)
 
 
+def merge_info(infos: Sequence[J1939Info | None]) -> J1939Info | None:
+    """The J1939 layer of split files read as one recording (times stay on the recording's
+    clock): transport messages and problems in time order, session counts summed; a DM1 code
+    of the same sender, bus, SPN and FMI in several files is one fault (first and last time
+    over all, messages summed, the highest occurrence count, the last file's count, lamps
+    and whether it is active at the end); EC1 values per sender in order of appearance. A
+    transport session cut by a file boundary stays reported as a problem of its file."""
+    import dataclasses
+
+    got = [i for i in infos if i]
+    if not got:
+        return None
+    if len(got) == 1:
+        return got[0]
+    # the files come in time order, each file's messages in time order
+    tp = TpResult(FrameTable.concat([i.tp.messages for i in got]),
+                  sorted((p for i in got for p in i.tp.problems), key=lambda p: p.time_ns),
+                  sum(i.tp.sessions for i in got), sum(i.tp.bam for i in got),
+                  sum(i.tp.rts for i in got))
+    faults: dict[tuple[str, int, int, int], ActiveFault] = {}
+    for i in got:
+        for f in i.faults:
+            key = (f.bus, f.source_address, f.spn, f.fmi)
+            old = faults.get(key)
+            if old is None:
+                faults[key] = dataclasses.replace(f)
+                continue
+            late = f if old.last_ns <= f.last_ns else old
+            faults[key] = dataclasses.replace(
+                late, first_ns=min(old.first_ns, f.first_ns), messages=old.messages + f.messages,
+                max_occurrence_count=max(old.max_occurrence_count, f.max_occurrence_count))
+    refs: dict[int, list[float]] = {}
+    for i in got:
+        for sa, vals in i.reference_torques.items():
+            refs.setdefault(sa, [])
+            refs[sa] += [v for v in vals if v not in refs[sa]]
+    return J1939Info(tp, sorted(faults.values(), key=lambda f: f.first_ns), refs)
+
+
 def engine_reference_torques(parts: Sequence[FrameTable]) -> dict[int, list[float]]:
     """EC1 reference torques (N·m) per source address, from frames long enough to hold
     SPN 544 (the reassembled EC1 messages); "not available"/error values left out."""
