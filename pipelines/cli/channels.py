@@ -169,10 +169,16 @@ def contents(path: Path, dbc: list[str]) -> pd.DataFrame:
 
 
 def _frames(path: Path) -> FrameTable:
+    """The recording's frames and, after them, the J1939 transport-protocol messages
+    reassembled from them (EC1, multi-code DM1...: listed and decoded like frames, as the
+    ingest step decodes them)."""
+    from pipelines.recordings.io.can.j1939_tp import reassemble
     from pipelines.recordings.io.can.registry import read_frames
+    from pipelines.recordings.io.frames import FrameTable
 
     frames, _rep = read_frames(path, salvage=True)
-    return frames
+    tp = reassemble(frames)
+    return FrameTable.concat([frames, tp.messages]) if len(tp.messages) else frames
 
 
 def run(args: argparse.Namespace) -> int:

@@ -755,3 +755,16 @@ def test_session_of_split_files_merges_the_j1939_layer(tmp_path: Path) -> None:
     assert split["reference_torque_Nm"] == joined["reference_torque_Nm"] == {"0x00": [2300.0]}
     for k in ("sessions", "bam", "delivered"):
         assert split["transport"][k] == joined["transport"][k], k
+
+
+def test_channels_listing_includes_reassembled_messages(tmp_path: Path) -> None:
+    """`ptoid channels` (and init-signals, which reads its listing) shows EC1, which only
+    travels by the transport protocol, with the count of messages reassembled."""
+    from pipelines.cli.channels import contents
+
+    rec, _ = engine_log(tmp_path)
+    dbc = write_map(tmp_path).parent / "j.dbc"
+    listing = contents(rec, [str(dbc)])
+    row = listing[listing["name"] == "EC1.EngReferenceTorque"]
+    assert len(row) == 1 and int(row["count"].iloc[0]) == 2
+    assert row["source_addresses"].iloc[0] == "0x00"
