@@ -328,7 +328,9 @@ def run_job(spec: JobSpec) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     if os.environ.get("PTOID_FAULT_KILL_WORKER") == spec.name:  # fault injection (tests)
-        os._exit(137)
+        import signal  # kill -9 of this worker, as the OOM killer does it
+
+        os.kill(os.getpid(), signal.SIGKILL)
     k0 = kernel_count()
     out = Path(spec.out)
     final = out / spec.name
