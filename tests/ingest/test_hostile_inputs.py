@@ -180,7 +180,7 @@ def test_a_j1939_dbc_without_its_attributes_gets_a_hint(tmp_path: Path,
     dbc = tmp_path / "eec1.dbc"
     dbc.write_text('VERSION ""\nNS_ :\nBS_:\nBU_: ECU\n'
                    f'BO_ {0x80000000 | 0x0CF004FE} EEC1: 8 ECU\n'
-                   ' SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" Vector__XXX\n')
+                   ' SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" ECU\n')
     log = tmp_path / "engine.log"
     log.write_text("".join(f"({1700000000 + i / 100:.6f}) can0 0CF00400#00000000803E0000\n"
                            for i in range(300)))
