@@ -1,15 +1,10 @@
 """Batch workers (issue 13 item 5): a dead worker fails only the recording it held, named,
-and the rest go on; after ``kill -9`` of the main process no worker is left, and a rerun
-completes."""
+and the rest go on; a full disk is retried by the next run. (``kill -9`` of the main process,
+no worker left and a rerun completing: ``tests/hostile/test_hostile_corpus.py``.)"""
 
 from __future__ import annotations
 
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -35,7 +30,7 @@ def _inputs(tmp: Path) -> list[str]:
 def test_a_dead_worker_fails_only_its_recording(tmp_path: Path,
                                                 monkeypatch: pytest.MonkeyPatch,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    # the worker analysing overrun.blf dies as the OOM killer would end it (exit 137)
+    # the worker analysing overrun.blf dies as the OOM killer would end it (kill -9)
     monkeypatch.setenv("PTOID_FAULT_KILL_WORKER", "overrun.blf")
     out = tmp_path / "out"
     assert main(["batch", *_inputs(tmp_path), "--out", str(out), "--model", "linear",
@@ -51,60 +46,6 @@ def test_a_dead_worker_fails_only_its_recording(tmp_path: Path,
     assert main(["batch", *[str(tmp_path / "in" / n) for n in NAMES], "--out", str(out),
                  "--model", "linear", "--workers", "1", "--job", "internal"]) == 0
     assert (pd.read_csv(out / "summary.csv")["status"] == "ok").all()
-
-
-def _children(pid: int) -> list[int]:
-    kids = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            kids.append(int(d.name))
-    return kids
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
-def test_kill_9_of_the_main_process_leaves_no_worker(tmp_path: Path) -> None:
-    inputs = _inputs(tmp_path)
-    out = tmp_path / "out"
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli.main", "batch", *inputs,
-                             "--out", str(out), "--model", "auto", "--workers", "2"],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 60
-        workers: list[int] = []
-        while time.monotonic() < deadline and len(workers) < 2:
-            time.sleep(0.2)
-            workers = [k for k in _children(proc.pid) if _alive(k)]
-            workers = [k for k in workers if b"multiprocessing" in
-                       Path(f"/proc/{k}/cmdline").read_bytes()] if workers else []
-        assert len(workers) >= 1, "the pool never started"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(10)
-        deadline = time.monotonic() + 15
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.2)
-        assert not [w for w in workers if _alive(w)], "workers outlived the batch"
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    # the rerun takes the lock the kernel released, sweeps the staging folders, completes
-    assert main(["batch", *inputs, "--out", str(out), "--model", "linear", "--workers", "1",
-                 "--job", "internal"]) == 0
 
 
 def test_a_full_disk_is_retried_by_the_next_run(tmp_path: Path,

@@ -338,7 +338,7 @@ def test_kill_9_of_the_main_process(tmp_path: Path) -> None:
     import os
 
     proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli.main", "batch", *inputs,
-                             "--out", "out", "--model", "auto", "--workers", "1"],
+                             "--out", "out", "--model", "auto", "--workers", "2"],
                             cwd=tmp_path, env={**os.environ, **env},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -372,7 +372,7 @@ def test_kill_9_of_the_main_process(tmp_path: Path) -> None:
 
 def test_a_full_disk_and_a_killed_worker_fail_alone(tmp_path: Path) -> None:
     """A recording's final rename meets a full disk, then the worker of the next one dies as
-    the OOM killer ends it (exit 137): each fails alone, named, marked for the next run to
+    the OOM killer ends it (kill -9): each fails alone, named, marked for the next run to
     retry (the finished analysis kept in _batch/pending); nothing else is touched. That the
     rerun then completes is tests/batch/test_batch_workers.py's (in-process, the same
     faults). The kill comes second: the pool that breaks is then the last one started."""

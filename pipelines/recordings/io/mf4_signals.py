@@ -129,8 +129,8 @@ def read_mf4_signals(path: str | os.PathLike[str], columns: list[str], *,
         attrs = _attrs(mdf)
         # a table ptoid wrote from a recording without an absolute start: the file's zero
         absolute = attrs is None or bool(attrs.get("start_time_utc"))
-        start = int(mdf.header.abs_time) if absolute else int(attrs.get("start_time_ns", 0)) \
-            if attrs else 0
+        start = (int(mdf.header.abs_time) if absolute
+                 else int((attrs or {}).get("start_time_ns", 0)))
         out = {c: _series(p, mdf, c, *_locate(p, c, chans), start) for c in columns}
     finally:
         mdf.close()

@@ -17,6 +17,7 @@ as the percent torque), or says in one line why there is none.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -75,8 +76,6 @@ def merge_info(infos: Sequence[J1939Info | None]) -> J1939Info | None:
     over all, messages summed, the highest occurrence count, the last file's count, lamps
     and whether it is active at the end); EC1 values per sender in order of appearance. A
     transport session cut by a file boundary stays reported as a problem of its file."""
-    import dataclasses
-
     got = [i for i in infos if i]
     if not got:
         return None

@@ -83,6 +83,18 @@ def _is_word(b: np.ndarray, s: int, kw: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def _error_row(row: int, t: int, bus: int, ts: np.ndarray, chan: np.ndarray,
+               ident: np.ndarray, flags: np.ndarray, dlc: np.ndarray) -> int:
+    """Write an error frame (no id, no payload) as row ``row``; 1 (one row written)."""
+    ts[row] = t
+    chan[row] = bus
+    ident[row] = 0
+    flags[row] = F_ERROR
+    dlc[row] = 0
+    return 1
+
+
+@njit(cache=True)
 def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np.ndarray,
           te_: np.ndarray, row: int, ts: np.ndarray, chan: np.ndarray, ident: np.ndarray,
           flags: np.ndarray, dlc: np.ndarray, data: np.ndarray) -> int:
@@ -123,12 +135,7 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
             d = ts_[k]
             w = te_[k] - d
             if w == 5 and _is_word(b, d, KW_ERROR):  # an error frame
-                ts[row] = t
-                chan[row] = bus
-                ident[row] = 0
-                flags[row] = F_ERROR
-                dlc[row] = 0
-                return 1
+                return _error_row(row, t, bus, ts, chan, ident, flags, dlc)
             if w != 2 or not ((b[d] == 82 and b[d + 1] == 120)
                               or (b[d] == 84 and b[d + 1] == 120)):
                 return 0  # not Rx/Tx: a warning ("Warng ... BUSLIGHT") or another event
@@ -193,12 +200,7 @@ def _line(b: np.ndarray, s: int, e: int, version: int, cols: np.ndarray, ts_: np
         elif c0 == 66 and c1 == 73:  # BI
             fl = F_FD | F_BRS | F_ESI
         elif c0 == 69 and c1 == 82:  # ER: the columns after the type describe the error
-            ts[row] = t
-            chan[row] = bus
-            ident[row] = 0
-            flags[row] = F_ERROR
-            dlc[row] = 0
-            return 1
+            return _error_row(row, t, bus, ts, chan, ident, flags, dlc)
         elif 65 <= c0 <= 90 and 65 <= c1 <= 90:
             return 0  # ST, EC, EV ...: not a frame
         else:
