@@ -80,6 +80,7 @@ from scipy.signal import savgol_filter
 
 from ident.char_start import data_start, grid_thresholds, noise_scale, normal_lstsq
 from ident.drift import DEFAULT_TAU
+from ident.eiv import corrected_step, torque_noise_variance, twist_error_variance
 from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
 from ident.laws import residual_kernel, slip_stick_law
@@ -202,6 +203,9 @@ class _Problem:
         self.mem = np.zeros_like(self.tq)
         #: Gaussian priors (name → (mean, SD)) appended to the residual as pseudo-residuals
         self.prior: dict[str, tuple[float, float]] = {}
+        #: the least-squares values before the errors-in-variables correction (the residual
+        #: that model selection compares is theirs)
+        self.ls_values: dict[str, float] | None = None
         if slip is not None:
             self.sseg = slip.segment[sl]
             self.stuck = ~slip.slipping[sl]
@@ -877,9 +881,15 @@ def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
     p, cand, extra, unident, slip, sigma = f.p, f.cand, f.extra, f.unident, f.slip, f.sigma
     span = float(np.ptp(f.rec.torque))
     gap_name = cand.gap
+    if full.ls_values is not None:
+        # selection compares the least-squares fits (the corrected values do not minimise
+        # the residual, by design)
+        ls = full.predict(full.ls_values).copy() + full.ls_values.get("torque_offset", 0.0)
+        resid = (full.tq - ls) / sigma
     law = full.predict(p).copy()
     pred = law + float(p["torque_offset"].value) if "torque_offset" in p else law
-    resid = (full.tq - pred) / sigma
+    if full.ls_values is None:
+        resid = (full.tq - pred) / sigma
     ty, tyd = full.law_twist(p.valuesdict())
     extra["best_fit"] = {"time": full.t.copy(), "torque": full.tq.copy(), "model": pred.copy(),
                          "twist": np.asarray(ty, dtype=float).copy(),
@@ -937,6 +947,13 @@ def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
 
 #: Gauss-Newton rounds of the twist-offset spline and the law parameters
 DRIFT_ROUNDS = 4
+#: debias the law parameters for the speed-integrated twist's error (:mod:`ident.eiv`)
+EIV_CORRECTION = True
+#: Newton steps of the corrected score
+EIV_STEPS = 3
+#: largest relative change of a law parameter the correction may make (beyond it the
+#: residual is model error, not twist error, and the least-squares values are kept)
+EIV_MAX_CHANGE = 0.2
 
 
 def _gains(prob: _Problem, v: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -1018,7 +1035,9 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         if cache is not None:
             cache[key] = spl
     if spl.n_coef == 0:
-        p, covar, gn = _gauss_newton(full, p, var_names, n_iter=1)
+        if EIV_CORRECTION:
+            p = _eiv_correction(full, p, var_names, lambda j: j, extra)
+        p, covar, gn = _gauss_newton(full, p, var_names, n_iter=0)
         extra["drift_spline"] = {"tau_s": tau, "coefficients": 0}
         return p, None, gn
     # a warm start (the linear candidate's spline, already in the twist) is part of it
@@ -1063,10 +1082,15 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
             break
     if cache is not None and full.cand.plain:
         cache[("linear_spline", tau)] = coef.copy()
+    if EIV_CORRECTION:
+        design, _ = _spline_design(full, spl, p.valuesdict())
+        p = _eiv_correction(
+            full, p, var_names,
+            lambda j, d=design: _project_rows(j, d, spl.penalty, project_out), extra)
     # the covariance at the solution, with the spline's columns projected out
     design, gains = _spline_design(full, spl, p.valuesdict())
     p, covar, gn = _gauss_newton(
-        full, p, var_names, n_iter=1,
+        full, p, var_names, n_iter=0 if EIV_CORRECTION else 1,
         project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out),
         keep_jacobian=bool(skew))
     jac = gn.pop("jacobian", None)
@@ -1085,6 +1109,65 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
                              "peak_rad": float(np.max(np.abs(corr)))}
     extra["twist_correction"] = corr
     return p, covar, gn
+
+
+def _eiv_correction(full: _Problem, p: lmfit.Parameters, names: list[str],
+                    project: Any, extra: dict[str, Any]) -> lmfit.Parameters:
+    """The law parameters from the corrected score (:mod:`ident.eiv`): least squares on a
+    speed-integrated twist with its error SD estimated from the residual, debiased for the
+    twist error; ``project`` removes the drift spline's columns from a Jacobian."""
+    n = full.tq.size
+    # the nuisance terms (offsets, drift, scale) are the spline's twins: only the law's
+    # parameters take the corrected step
+    law = [nm for nm in names if not nm.startswith("twist_")]
+    if not law or n < 10 or full.cand.hardening:
+        # the hardening spring's k and k1 trade off against the twist error's curvature
+        # term: on the corpus the correction moved them away from the truth, so the
+        # hardening fit stays least squares
+        return p
+    names = law
+    alt = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    y0 = full.y0
+    start = {nm: float(p[nm].value) for nm in names}
+    full.ls_values = p.valuesdict()
+    p_ls = p
+    se, steps = 0.0, 0
+    r_ls = full.residual(full.ls_values)[:n]
+    g_ls, _ = _gains(full, full.ls_values)
+    noise = torque_noise_variance(r_ls, full.seg)
+    for _ in range(EIV_STEPS):
+        v = p.valuesdict()
+        gy, _ = _gains(full, v)
+        s2e = twist_error_variance(r_ls, g_ls / full.sigma, gy / full.sigma, noise)
+        if not s2e > 0:
+            break
+        se = math.sqrt(s2e)
+
+        def score(d: float, v: dict[str, float] = v, p: lmfit.Parameters = p
+                  ) -> tuple[np.ndarray, np.ndarray]:
+            full.y0 = y0 + d * alt
+            try:
+                r0 = full.residual(v)
+                jac = np.asarray(project(_jacobian(full, v, names, p, r0)))
+                return jac.T @ r0, jac.T @ jac
+            finally:
+                full.y0 = y0
+
+        step = corrected_step(score, se)
+        if step is None:
+            break
+        q = p.copy()
+        for j, nm in enumerate(names):
+            q[nm].value = float(np.clip(v[nm] + step[j], q[nm].min, q[nm].max))
+        p, steps = q, steps + 1
+    change = {nm: (float(p[nm].value) - x0) / x0 if x0 else 0.0 for nm, x0 in start.items()}
+    applied = bool(steps) and max(abs(x) for x in change.values()) <= EIV_MAX_CHANGE
+    if not applied:
+        p = p_ls
+    full.predict(p.valuesdict())  # the buffers (memory) at the solution
+    extra["errors_in_variables"] = {"twist_error_sd_rad": se, "steps": steps,
+                                    "applied": applied, "relative_change": change}
+    return p
 
 
 def _skew_columns(rec: TwistRecord, idx: np.ndarray | None,

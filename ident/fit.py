@@ -381,6 +381,13 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             "measured against the torque transducer's zero, and this record cannot separate "
             "it from a zero offset (a clutch slipping both ways would); its interval holds "
             "for a transducer zeroed before the run")
+    eiv = out.extra.get("errors_in_variables")
+    if eiv and eiv.get("applied"):
+        notes.append(
+            "errors in variables: the speed-integrated twist's error, "
+            f"{1e3 * eiv['twist_error_sd_rad']:.3g} mrad rms from the residual, debiased: "
+            + ", ".join(f"{nm} {100 * x:+.2g} %" for nm, x in eiv["relative_change"].items()
+                        if x) + " from the least-squares values")
     if torque_calibration > 0:
         _add_calibration(res, torque_calibration)
         notes.append(f"intervals of the torque-derived parameters include a torque "
@@ -449,8 +456,9 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
     tau = TAU_CHOICES[-1]
     return tau, (f"twist drift spline: knots every {tau:g} s, the shortest tried: the "
                  "integrated speed errors still wander by more than "
-                 f"{100 * MAX_WANDER:g} % of the twist; k may be biased low — record "
-                 "faster or cleaner speeds, or the angles")
+                 f"{100 * MAX_WANDER:g} % of the twist; the law's parameters are debiased "
+                 "for it (errors in variables) except the hardening spring's, whose k may "
+                 "be biased low — record faster or cleaner speeds, or the angles")
 
 
 def _refit_nested(outs: dict[str, EstimatorOutput], m: str, cand: Candidate,
