@@ -951,6 +951,8 @@ DRIFT_ROUNDS = 4
 EIV_CORRECTION = True
 #: Newton steps of the corrected score
 EIV_STEPS = 3
+#: a corrected step smaller than this share of every parameter ends the steps
+EIV_SMALL = 1e-3
 #: largest relative change of a law parameter the correction may make (beyond it the
 #: residual is model error, not twist error, and the least-squares values are kept)
 EIV_MAX_CHANGE = 0.2
@@ -1160,6 +1162,9 @@ def _eiv_correction(full: _Problem, p: lmfit.Parameters, names: list[str],
         for j, nm in enumerate(names):
             q[nm].value = float(np.clip(v[nm] + step[j], q[nm].min, q[nm].max))
         p, steps = q, steps + 1
+        if all(abs(step[j]) <= EIV_SMALL * max(abs(v[nm]), 1e-300)
+               for j, nm in enumerate(names)):
+            break  # the steps shrink by the correction's share: this one was the last
     change = {nm: (float(p[nm].value) - x0) / x0 if x0 else 0.0 for nm, x0 in start.items()}
     applied = bool(steps) and max(abs(x) for x in change.values()) <= EIV_MAX_CHANGE
     if not applied:
