@@ -150,7 +150,7 @@ TORQUE_SCALED = ("k", "c", "k1", "slip_torque", "breakaway_torque", "I1", "I2")
 
 
 #: a skew is applied when it exceeds this many standard errors and this many seconds
-SKEW_SIGNIFICANCE = 3.0
+SKEW_SIGNIFICANCE = 1.0
 SKEW_MIN_S = 5e-5
 #: refits of a candidate whose optimiser hit its evaluation limit
 REFITS = 2
