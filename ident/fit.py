@@ -167,7 +167,8 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         method: str = "least_squares", operating_point: bool = True,
         nan_policy: NanPolicy = "split", skew: bool = True,
         drift_tau: float | str | None = "auto", threads: int = 2,
-        torque_calibration: float = TORQUE_CALIBRATION) -> FitResult:
+        torque_calibration: float = TORQUE_CALIBRATION,
+        torque_zero: float = 0.0) -> FitResult:
     """Identify the driveline's parameters from a signal table.
 
     Parameters
@@ -214,6 +215,15 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         torque-derived parameter (k, c, k1, slip and breakaway torque, I1, I2); it is added
         in quadrature to their standard errors and intervals. The natural frequency and the
         damping ratio do not depend on it (k and the inertias scale together).
+    torque_zero : float
+        Standard uncertainty of the torque transducer's zero offset, N·m (default 0: a
+        transducer zeroed before the run). A record whose torque never reverses cannot
+        separate that offset from the parameters measured against it: the slip (and
+        breakaway) torque of a clutch that slipped one way, which move with it 1:1, and the
+        hardening spring's k (its stiffness at zero twist, an extrapolation through the
+        zero), which moves by −s·(k1/k) per N·m (s the torque's sign). It is added in
+        quadrature to their standard errors and intervals; the notes give the sensitivity
+        whether or not it is set.
     """
     t0 = time.perf_counter()
     validate_signal_table(table, required=("torque",), source="fit")
@@ -228,6 +238,9 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                   f"{', '.join(MODELS)}")
     if estimator not in ("auto", "characteristic", "dynamic"):
         raise IdentificationError(f"unknown estimator {estimator!r}")
+    if not (np.isfinite(torque_zero) and torque_zero >= 0):
+        raise IdentificationError(f"torque_zero must be a standard uncertainty ≥ 0 N·m, "
+                                  f"found {torque_zero!r}")
     if nan_policy not in ("split", "raise", "omit"):
         raise IdentificationError(f"nan_policy must be 'split' or 'raise', found "
                                   f"{nan_policy!r}")
@@ -380,7 +393,10 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             "the clutch slipped in one direction only: the slip (and breakaway) torque is "
             "measured against the torque transducer's zero, and this record cannot separate "
             "it from a zero offset (a clutch slipping both ways would); its interval holds "
-            "for a transducer zeroed before the run")
+            "for a transducer zeroed before the run" + (
+                "" if torque_zero > 0 else " (torque_zero=, --torque-zero widens it)"))
+    notes += _zero_offset(res, table, best, len(out.extra.get("slip_directions", [])) == 1,
+                          torque_zero)
     eiv = out.extra.get("errors_in_variables")
     if eiv and eiv.get("applied"):
         notes.append(
@@ -395,6 +411,56 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     res.notes = notes
     res.timing_s["total_s"] = time.perf_counter() - t0
     return res
+
+
+def torque_sign(torque: np.ndarray) -> int:
+    """+1 or −1 when the torque keeps one sign (its 0.1 % and 99.9 % quantiles agree),
+    else 0."""
+    t = torque[np.isfinite(torque)]
+    if t.size == 0:
+        return 0
+    lo, hi = np.quantile(t, [0.001, 0.999])
+    return 1 if lo > 0 else (-1 if hi < 0 else 0)
+
+
+def _zero_offset(res: FitResult, table: pd.DataFrame, best: str, one_way_slip: bool,
+                 u: float) -> list[str]:
+    """What the torque transducer's zero offset moves and cannot be separated from, with
+    the standard uncertainty ``u`` (N·m) added to those parameters' intervals."""
+    cand = MODELS[best]
+    moved: dict[str, float] = {}   # parameter → its change per N·m of zero offset
+    notes = []
+    if cand.slip and one_way_slip:
+        moved = {"slip_torque": 1.0, "breakaway_torque": 1.0}
+    if cand.hardening:
+        k, k1, off = (res.parameters.get(n) for n in ("k", "k1", "twist_offset"))
+        s = torque_sign(table["torque"].to_numpy(dtype=float))
+        if (k is not None and k1 is not None and off is not None and off.vary and s
+                and k.value > 0 and np.isfinite(k1.value)):
+            # T = k·z + ½·s·k1·z² with z = y + offset of one sign: the torque's constant
+            # term C = k·offset + ½·s·k1·offset² carries the zero, and dk/dC = −s·k1/k
+            moved = {"k": -s * k1.value / k.value}
+            dk = moved["k"]
+            notes.append(
+                "hardening spring on a torque that never reverses: k, the stiffness at zero "
+                "twist, is extrapolated through the torque transducer's zero, and this "
+                f"record cannot separate a zero offset b from it (k moves by {dk:+.4g} "
+                f"N·m/rad, {100 * dk / k.value:+.2g} %, per N·m of b; k1 and the tangent "
+                "stiffness do not move); its interval holds for a transducer zeroed before "
+                "the run" + (f", widened for a zero known to ±{u:g} N·m (standard)" if u > 0
+                             else " (torque_zero=, --torque-zero widens it)"))
+    if u > 0:
+        for name, sens in moved.items():
+            pe = res.parameters.get(name)
+            if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
+                continue
+            se = float(np.hypot(pe.stderr, sens * u))
+            pe.stderr = se
+            pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
+        if cand.slip and one_way_slip:
+            notes.append(f"the slip torque's interval includes a transducer zero known to "
+                         f"±{u:g} N·m (standard)")
+    return notes
 
 
 def _add_calibration(res: FitResult, u: float) -> None:

@@ -61,6 +61,11 @@ def register(subparsers: Any) -> None:
                    "(default 0.289 = 0.5/sqrt(3): class 0.5, rectangular); added to the "
                    "intervals of k, c, the slip torque and the inertias (not of the natural "
                    "frequency, which does not depend on it)")
+    p.add_argument("--torque-zero", type=float, default=0.0, metavar="NM",
+                   help="standard uncertainty of the torque transducer's zero offset, N·m "
+                   "(default 0: zeroed before the run); added to the intervals of what a "
+                   "torque that never reverses cannot separate from it: a one-way slip "
+                   "torque, a hardening spring's k")
     from pipelines.cli._budget import add_budget_option
 
     add_budget_option(p)
@@ -97,6 +102,13 @@ def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
         except ValueError:
             raise ConfigError(f"not a number in {item!r}", field=f"--{kind}") from None
     return pars
+
+
+def _zero(v: float) -> float:
+    if not (v >= 0 and v < float("inf")):
+        raise ConfigError(f"must be a standard uncertainty ≥ 0 N·m, found {v:g}",
+                          field="--torque-zero")
+    return v
 
 
 def _percent(v: float | None) -> float:
@@ -136,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
                  params=_overrides(args.fix, args.bound), method=args.method,
                  operating_point=not args.no_operating_point, nan_policy=args.nan,
                  skew=not args.no_skew, drift_tau=tau,
-                 torque_calibration=_percent(args.torque_calibration))
+                 torque_calibration=_percent(args.torque_calibration),
+                 torque_zero=_zero(args.torque_zero))
     res = an.fit
     assert res is not None
     print(res.report())

@@ -166,7 +166,9 @@ def truth_reference(path: Path) -> Reference:
     ti = dl.get("two_inertia") or {}
     shafts = dl.get("shafts") or []
     measured = dl.get("measured_shaft")
-    shaft = next((s for s in shafts if s.get("name") == measured), shafts[0] if shafts else {})
+    shaft: dict[str, Any] = next(
+        (s for s in shafts if s.get("name") == measured), shafts[0] if shafts else {}
+    )
     el = shaft.get("elements") or {}
     values: dict[str, float] = {}
     for name in ("k", "c", "I1", "I2"):

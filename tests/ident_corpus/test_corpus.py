@@ -168,6 +168,37 @@ def test_one_sided_slip_says_the_zero_is_not_separable(fits, truths):
             assert not any("one direction only" in x for x in fits[n].get("notes", [])), n
 
 
+ZERO_NOTE = re.compile(r"k moves by ([-+0-9.e]+) N·m/rad, [-+0-9.e]+ %, per N·m of b")
+
+
+def test_hardening_k_carries_the_transducer_zero(fits, truths):
+    """Every corpus hardening record's torque keeps one sign, so k (the stiffness at zero
+    twist) is extrapolated through the transducer's zero: the fit says so with the
+    sensitivity dk/db = −k1/k (for T = k·z + ½·k1·z², z > 0, the constant term of the
+    quadratic in the measured twist carries the zero), and that sensitivity times the
+    generator's true zero offset explains the k errors: k corrected by it lies within 2.5
+    standard errors of the truth times the gain error (without the correction, hardening-03
+    is 2.6 standard errors off)."""
+    cases = [n for n, t in truths.items() if t["model"] == "hardening"
+             and fits[n].get("model") == "hardening"]
+    assert len(cases) >= ACHIEVED["k1"] - SLACK
+    for n in cases:
+        f, tr = fits[n], truths[n]
+        notes = [m for x in f["notes"] if (m := ZERO_NOTE.search(x))]
+        assert len(notes) == 1, (n, f["notes"])
+        sens = float(notes[0].group(1))
+        k, k1 = f["parameters"]["k"], f["parameters"]["k1"]
+        assert sens == pytest.approx(-k1["value"] / k["value"], rel=1e-3), n
+        b = tr["sensors"]["torque_offsets_Nm"]["shaft"]
+        se = (k["ci95"][1] - k["ci95"][0]) / (2 * 1.959964)
+        k_true = tr["apparent_with_gain"]["k"]
+        assert abs(k["value"] - sens * b - k_true) <= 2.5 * se, (
+            n, k["value"], sens * b, k_true, se)
+    for n in truths:
+        if fits[n].get("model") != "hardening":
+            assert not any(ZERO_NOTE.search(x) for x in fits[n].get("notes", [])), n
+
+
 def test_clutch_pitch(evaluation):
     # every overrun case whose model is right also gets the clutch's kind right (p = 0 for a
     # sprag, ∞ for the paper's memory): nothing here may slip
