@@ -347,8 +347,18 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         cand = MODELS[m]
         if cand.reduces_to is None or not cand.refit_when_worse or first != "characteristic":
             continue
-        o2 = _refit_nested(outs, m, cand, table, driveline, params, method, drift_tau,
+        pool = outs
+        if cand.reduces_to not in outs:
+            # a forced model: the simpler one is fitted for the comparison only (it is not
+            # a candidate and is not reported)
+            with threadpool_limits(1):
+                simple = one(cand.reduces_to)
+            if isinstance(simple, IdentificationError):
+                continue
+            pool = {**outs, cand.reduces_to: simple}
+        o2 = _refit_nested(pool, m, cand, table, driveline, params, method, drift_tau,
                            cache, skew_se)
+        outs[m] = pool[m]
         if o2 is not None:
             for c in cands:
                 if c["model"] == m:
