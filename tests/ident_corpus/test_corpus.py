@@ -199,6 +199,24 @@ def test_hardening_k_carries_the_transducer_zero(fits, truths):
             assert not any(ZERO_NOTE.search(x) for x in fits[n].get("notes", [])), n
 
 
+def test_forced_hardening_escapes_the_soft_minimum(corpus_dir, fits):
+    """``model="hardening"`` alone (no linear candidate beside it) still gets the refit from
+    the linear solution that auto selection uses: on hardening-02 the first hardening fit
+    stops in a soft local minimum (k ≈ 1300 ± 13000 N·m/rad before the rescue ran for a
+    forced model too); forced, it must reach the auto fit's k."""
+    import ident
+    from pipelines.recordings.ingest import ingest
+
+    name = "hardening-02"
+    case = next(c for c in CASES if c.name == name)
+    f = Path(corpus_dir) / f"{name}.{case.fmt}"
+    res = ident.fit(ingest(f, Path(f"{f}.signals.toml")).table, model="hardening")
+    auto = fits[name]["parameters"]["k"]["value"]
+    assert fits[name]["model"] == "hardening"
+    assert res.parameters["k"].value == pytest.approx(auto, rel=1e-3)
+    assert res.parameters["k"].stderr < 0.1 * res.parameters["k"].value
+
+
 def test_clutch_pitch(evaluation):
     # every overrun case whose model is right also gets the clutch's kind right (p = 0 for a
     # sprag, ∞ for the paper's memory): nothing here may slip
