@@ -11,7 +11,10 @@ For every length:
   summed PSS of its process tree (the fit forks candidate workers), each run once first to
   warm the numba cache; the fitted model, ``k`` and the natural frequency come from
   ``--json``;
-* the in-process ``ident.fit(table)`` on the ingested table, with ``res.timing_s``;
+* the same ``--signals`` fit alternated with ``PTOID_OVERLAP=0`` (the recording read before
+  the fit's imports instead of beside them, :mod:`pipelines.overlap`), as a ratio;
+* the in-process ``ident.fit(table)`` on the ingested table, with ``res.timing_s`` (imports,
+  ingest and fit one after the other, to say where the time goes);
 * ``ptoid --help`` start-up time (once).
 
 Every process run has a timeout (``--timeout``, default 900 s), reported as ``TIMEOUT``.
@@ -87,13 +90,14 @@ def _tree_pss_mb(sid: int) -> float:
     return total if seen else float("nan")
 
 
-def timed(cmd: list[str], timeout: float, cwd: Path) -> Run:
-    """Run ``cmd``; wall time from the fork, peak RSS from the process's own rusage, peak
-    PSS of its process tree from ``/proc`` samples."""
+def timed(cmd: list[str], timeout: float, cwd: Path,
+          env: dict[str, str] | None = None) -> Run:
+    """Run ``cmd`` (``env``: added to the environment); wall time from the fork, peak RSS
+    from the process's own rusage, peak PSS of its process tree from ``/proc`` samples."""
     errf = tempfile.TemporaryFile()
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=errf,
-                         start_new_session=True)
+                         start_new_session=True, env={**os.environ, **(env or {})})
     rc: int | None = None
     tree = float("nan")
     while True:
@@ -230,6 +234,16 @@ def main(argv: list[str] | None = None) -> int:
                       f"{run.status} (cold run {warm.wall:.1f} s) {run.err if run.rc else ''}",
                       flush=True)
             rows.append((minutes, f"fit {label}", run, summ, cold))
+        # the overlapped read (pipelines.overlap) against the same command without it,
+        # alternated run by run (this machine's speed drifts from minute to minute)
+        cmd = [PTOID, "fit", str(rec), *forms["--signals"]]
+        pairs = [(timed(cmd, args.timeout, rec.parent, {"PTOID_OVERLAP": "0"}).wall,
+                  timed(cmd, args.timeout, rec.parent).wall) for _ in range(args.repeat)]
+        off = sorted(a for a, _ in pairs)[len(pairs) // 2]
+        on = sorted(b for _, b in pairs)[len(pairs) // 2]
+        print(f"[{minutes:g} min] fit --signals alternated: {on:.1f} s with the overlapped "
+              f"read, {off:.1f} s without (PTOID_OVERLAP=0), medians of {len(pairs)}: "
+              f"{off / on:.2f}x", flush=True)
         ip = in_process(rec, args.timeout)
         if "error" in ip:
             print(f"[{minutes:g} min] in-process ident.fit: {ip['error']}")

@@ -165,7 +165,12 @@ def analyse(recording: str | os.PathLike[str], signals: Any = None, *,
     Analysis
     """
     t0 = time.perf_counter()
-    table, report = read(recording, signals)
+    if fit:  # the fit's imports overlap the reading (a forked reader; pipelines.overlap)
+        from pipelines.overlap import read_while_importing
+
+        table, report = read_while_importing(lambda: read(recording, signals))
+    else:
+        table, report = read(recording, signals)
     LOG.info("read %s: %d rows%s in %.2f s", recording, len(table),
              f" at {report.rate_hz:g} Hz" if report is not None else "",
              time.perf_counter() - t0)

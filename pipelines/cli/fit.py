@@ -73,12 +73,12 @@ def register(subparsers: Any) -> None:
 
 
 def _overrides(fix: list[str], bound: list[str]) -> lmfit.Parameters | None:
+    if not fix and not bound:  # lmfit is imported while the recording is read
+        return None
     import lmfit
 
     from ident.models import PARAMETERS
 
-    if not fix and not bound:
-        return None
     pars = lmfit.Parameters()
     for item, kind in [(f, "fix") for f in fix] + [(b, "bound") for b in bound]:
         name, sep, val = item.partition("=")
@@ -111,10 +111,11 @@ def _zero(v: float) -> float:
     return v
 
 
-def _percent(v: float | None) -> float:
+def _percent(v: float | None) -> float | None:
+    """``--torque-calibration`` as a fraction (None: the fit's default; ident.fit is
+    imported while the recording is read)."""
     if v is None:
-        from ident.fit import TORQUE_CALIBRATION
-        return TORQUE_CALIBRATION
+        return None
     if not 0 <= v < 100:
         raise ConfigError(f"must lie in [0, 100) %, found {v:g}", field="--torque-calibration")
     return v / 100.0
@@ -143,13 +144,14 @@ def run(args: argparse.Namespace) -> int:
     inp = recording_of(args)
     signals = channel_map(inp, args.signals) if isinstance(inp, Session) else args.signals
     signals = with_timezone(str(inp), signals, args.timezone)
+    cal = _percent(args.torque_calibration)
+    calibration: dict[str, Any] = {} if cal is None else {"torque_calibration": cal}
     an = analyse(inp, signals, driveline=driveline, model=args.model,
                  fatigue=False, raise_fit_errors=True, estimator=args.estimator,
                  params=_overrides(args.fix, args.bound), method=args.method,
                  operating_point=not args.no_operating_point, nan_policy=args.nan,
                  skew=not args.no_skew, drift_tau=tau,
-                 torque_calibration=_percent(args.torque_calibration),
-                 torque_zero=_zero(args.torque_zero))
+                 torque_zero=_zero(args.torque_zero), **calibration)
     res = an.fit
     assert res is not None
     print(res.report())
