@@ -99,6 +99,8 @@ def read_while_importing(read: Callable[[], T]) -> T:
         recv.close()
         child.join()
     ok, value = got
+    LOG.debug("read in a forked child (pid %d) while the fit's modules imported: %s",
+              child.pid, "ok" if ok else "failed, read again here")
     return cast(T, value) if ok else read()
 
 
