@@ -123,6 +123,9 @@ def _percent(v: float | None) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     """Fit and report."""
+    from pipelines.cli._scipy_docs import keep_scipy_docstrings
+
+    keep_scipy_docstrings()  # before lmfit imports scipy.stats (0.5 s)
     from pipelines.analyse import analyse
     from pipelines.config import load_config
 

@@ -47,6 +47,9 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``ptoid report``."""
+    from pipelines.cli._scipy_docs import keep_scipy_docstrings
+
+    keep_scipy_docstrings()  # before lmfit imports scipy.stats (0.5 s)
     from pipelines.products.report import make_report
 
     try:
