@@ -12,7 +12,9 @@ For every length:
   warm the numba cache; the fitted model, ``k`` and the natural frequency come from
   ``--json``;
 * the same ``--signals`` fit alternated with ``PTOID_OVERLAP=0`` (the recording read before
-  the fit's imports instead of beside them, :mod:`pipelines.overlap`), as a ratio;
+  the fit's imports instead of beside them, :mod:`pipelines.overlap`) and with
+  ``PTOID_SCIPY_DOCS=1`` (SciPy rewrites its docstrings at import,
+  :mod:`pipelines.cli._scipy_docs`), as ratios;
 * the in-process ``ident.fit(table)`` on the ingested table, with ``res.timing_s`` (imports,
   ingest and fit one after the other, to say where the time goes);
 * ``ptoid --help`` start-up time (once).
@@ -234,16 +236,19 @@ def main(argv: list[str] | None = None) -> int:
                       f"{run.status} (cold run {warm.wall:.1f} s) {run.err if run.rc else ''}",
                       flush=True)
             rows.append((minutes, f"fit {label}", run, summ, cold))
-        # the overlapped read (pipelines.overlap) against the same command without it,
-        # alternated run by run (this machine's speed drifts from minute to minute)
+        # each start-up measure against the same command without it, alternated run by run
+        # (this machine's speed drifts from minute to minute)
         cmd = [PTOID, "fit", str(rec), *forms["--signals"]]
-        pairs = [(timed(cmd, args.timeout, rec.parent, {"PTOID_OVERLAP": "0"}).wall,
-                  timed(cmd, args.timeout, rec.parent).wall) for _ in range(args.repeat)]
-        off = sorted(a for a, _ in pairs)[len(pairs) // 2]
-        on = sorted(b for _, b in pairs)[len(pairs) // 2]
-        print(f"[{minutes:g} min] fit --signals alternated: {on:.1f} s with the overlapped "
-              f"read, {off:.1f} s without (PTOID_OVERLAP=0), medians of {len(pairs)}: "
-              f"{off / on:.2f}x", flush=True)
+        for what, env in (("the overlapped read", {"PTOID_OVERLAP": "0"}),
+                          ("SciPy's docstrings kept", {"PTOID_SCIPY_DOCS": "1"})):
+            pairs = [(timed(cmd, args.timeout, rec.parent, env).wall,
+                      timed(cmd, args.timeout, rec.parent).wall) for _ in range(args.repeat)]
+            off = sorted(a for a, _ in pairs)[len(pairs) // 2]
+            on = sorted(b for _, b in pairs)[len(pairs) // 2]
+            flag = ", ".join(f"{k}={v}" for k, v in env.items())
+            print(f"[{minutes:g} min] fit --signals alternated: {on:.1f} s with {what}, "
+                  f"{off:.1f} s without ({flag}), medians of {len(pairs)}: {off / on:.2f}x",
+                  flush=True)
         ip = in_process(rec, args.timeout)
         if "error" in ip:
             print(f"[{minutes:g} min] in-process ident.fit: {ip['error']}")
