@@ -37,6 +37,9 @@ import numpy as np
 
 #: lags of the residual's variogram fitted by :func:`torque_noise_variance`, samples
 VARIOGRAM_LAGS = 40
+#: sample correlations tried for the telemetry noise beside a walk: at most 0.95 per lag, as
+#: a noise closer to a walk than that cannot be told from the twist error's walk in 40 lags
+WALK_RHO = np.linspace(0.0, 0.95, 96)
 
 
 def torque_noise_variance(r: np.ndarray, segment: np.ndarray) -> float:
@@ -46,6 +49,16 @@ def torque_noise_variance(r: np.ndarray, segment: np.ndarray) -> float:
     ``s²·(1 − ρ^L) + a·L²``: first-order (AR(1)) telemetry noise of variance ``s²`` and
     sample correlation ``ρ``, plus the twist error, which is smooth at these lags (its
     increments grow in proportion to the lag). Returns ``s²``. Lags never cross a segment.
+
+    A noise variance at or above the residual's mean square is impossible: the variogram
+    then grows linearly from the first lag (the twist error is a walk there, the integral of
+    speed noise that is white at the lag), which that model reads as AR(1) noise with ρ → 1
+    (linear-06 of the corpus: 293 against a mean square of 146, so no correction was made).
+    Only then the variogram is fitted by ``s²·(1 − ρ^L) + b·L + a·L²`` (non-negative
+    coefficients, ρ ≤ 0.95: :data:`WALK_RHO`). Not always, because beside a twist error in
+    transition from smooth to walk (an integrated AR(1) of correlation time near the lags)
+    the walk term takes part of an AR(1) noise of ρ = 0.9 and its variance comes out 40 %
+    low (tests/ident/test_eiv.py), which would over-correct.
     """
     lags = np.arange(1, min(VARIOGRAM_LAGS, max(r.size // 50, 2)) + 1)
     gam = np.empty(lags.size)
@@ -54,16 +67,27 @@ def torque_noise_variance(r: np.ndarray, segment: np.ndarray) -> float:
         d = (r[lag:] - r[:-lag])[same]
         gam[i] = 0.5 * float(np.mean(d * d)) if d.size else np.nan
     ok = np.isfinite(gam)
-    lags, gam = lags[ok], gam[ok]
-    if lags.size < 3:
+    lf, gam = lags[ok].astype(float), gam[ok]
+    if lf.size < 3:
         return float(np.var(r))
     best = (np.inf, float(np.var(r)))
     for rho in np.linspace(0.0, 0.99, 100):
-        a = np.column_stack((1.0 - rho ** lags, lags.astype(float) ** 2))
+        a = np.column_stack((1.0 - rho ** lf, lf * lf))
         coef, *_ = np.linalg.lstsq(a, gam, rcond=None)
         if coef[0] < 0 or coef[1] < 0:
             continue
         err = float(np.sum((a @ coef - gam) ** 2))
+        if err < best[0]:
+            best = (err, float(coef[0]))
+    if best[1] < float(np.mean(r * r)):
+        return best[1]
+    from scipy.optimize import nnls
+
+    best = (np.inf, best[1])
+    for rho in WALK_RHO:
+        a = np.column_stack((1.0 - rho ** lf, lf, lf * lf))
+        coef, res = nnls(a, gam)
+        err = float(res) ** 2
         if err < best[0]:
             best = (err, float(coef[0]))
     return best[1]

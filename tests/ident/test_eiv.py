@@ -70,3 +70,52 @@ def test_torque_noise_variance_keeps_lags_inside_segments():
     b = rng.standard_normal(5000) + 100.0  # a level jump between the segments
     seg = np.r_[np.zeros(5000, np.int64), np.ones(5000, np.int64)]
     assert torque_noise_variance(np.r_[a, b], seg) == pytest.approx(1.0, rel=0.1)
+
+
+def _smooth_model_noise(r: np.ndarray) -> float:
+    """The smooth-error model alone (s²·(1 − ρ^L) + a·L², lags 1-40), re-derived here."""
+    lags = np.arange(1, 41)
+    gam = np.array([0.5 * np.mean((r[k:] - r[:-k]) ** 2) for k in lags])
+    best = (np.inf, np.nan)
+    for rho in np.linspace(0.0, 0.99, 100):
+        a = np.column_stack((1.0 - rho ** lags, lags.astype(float) ** 2))
+        c, *_ = np.linalg.lstsq(a, gam, rcond=None)
+        if c[0] >= 0 and c[1] >= 0 and np.sum((a @ c - gam) ** 2) < best[0]:
+            best = (float(np.sum((a @ c - gam) ** 2)), float(c[0]))
+    return best[1]
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.5])
+def test_torque_noise_variance_beside_a_walk_read_as_noise(rho: float):
+    """AR(1) noise of SD 1 beside a twist error that is a walk from the first lag (the
+    integral of white speed noise, high-passed at 201 samples, as a short drift spline
+    would): the smooth-error model reads the walk as noise of ρ → 1 whose variance
+    exceeds the residual's mean square, an impossible value (linear-06 of the corpus). The
+    walk term then gives a possible one, still above the true noise (a smaller correction
+    than the truth asks, never a larger one)."""
+    rng = np.random.default_rng(5)
+    n = 100_000
+    noise = lfilter([1.0], [1.0, -rho], rng.standard_normal(n) * np.sqrt(1 - rho**2))
+    walk = np.cumsum(rng.standard_normal(n)) * 1.5
+    walk -= np.convolve(walk, np.ones(201) / 201, mode="same")
+    r = (noise + walk)[5000:-5000]
+    ms = float(np.mean(r * r))
+    assert _smooth_model_noise(r) > ms
+    s2 = torque_noise_variance(r, np.zeros(r.size, dtype=np.int64))
+    assert 1.0 <= s2 < 0.5 * ms
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.6, 0.9])
+def test_torque_noise_variance_is_the_smooth_model_where_possible(rho: float):
+    """Where the smooth-error model's noise is below the residual's mean square, it is
+    the estimate, unchanged."""
+    rng = np.random.default_rng(3)
+    n = 50_000
+    noise = lfilter([1.0], [1.0, -rho], rng.standard_normal(n) * 2.0 * np.sqrt(1 - rho**2))
+    walk = np.cumsum(rng.standard_normal(n)) * 0.6
+    walk -= np.convolve(walk, np.ones(2001) / 2001, mode="same")
+    r = noise + walk
+    ref = _smooth_model_noise(r)
+    assert ref < np.mean(r * r)
+    assert torque_noise_variance(r, np.zeros(n, dtype=np.int64)) == pytest.approx(ref,
+                                                                                 rel=1e-9)

@@ -130,12 +130,12 @@ def test_recording_ingests(corpus_dir, truths, name):
 # open until the tolerances hold; raise these as it improves.
 ACHIEVED = {
     "model_right": 36,            # of 36
-    "k": 32, "c": 35,             # within 1 % / 5 %, of the 36 right-model cases
+    "k": 33, "c": 35,             # within 1 % / 5 %, of the 36 right-model cases
     "backlash": 5, "freeplay": 4, "slip_torque": 4, "k1": 5,   # of 5, 4, 4, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
     "fn": 36,                     # within 1 %, of 36
     "pitch": 10,                  # sprag or memory right, of the 10 right-model overrun cases
-    "coverage": 154,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
+    "coverage": 155,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
     "reliable": 32,               # of the 32 in-model cases
 }
 SLACK = 1
@@ -215,6 +215,26 @@ def test_forced_hardening_escapes_the_soft_minimum(corpus_dir, fits):
     assert fits[name]["model"] == "hardening"
     assert res.parameters["k"].value == pytest.approx(auto, rel=1e-3)
     assert res.parameters["k"].stderr < 0.1 * res.parameters["k"].value
+
+
+def test_readme_k_misses_as_stated(fits, truths):
+    """The README's account of the k misses: hardening-02's 95 % interval is about ±10 %
+    and three-as-two-01's about ±1.8 %, its error 1.5 standard errors (of the truth times
+    the gain); linear-06 is within 0.5 % (rounded) since the walk term of the noise
+    estimate."""
+    def k_of(name: str) -> tuple[float, float, float]:
+        k = fits[name]["parameters"]["k"]
+        half = (k["ci95"][1] - k["ci95"][0]) / 2
+        return k["value"], half, truths[name]["apparent_with_gain"]["k"]
+
+    v, half, _ = k_of("hardening-02")
+    assert 0.095 <= half / v <= 0.115, half / v
+    v, half, ka = k_of("three-as-two-01")
+    assert 0.016 <= half / v <= 0.020, half / v
+    assert 1.3 <= abs(v - ka) / (half / 1.959964) <= 1.7
+    k6 = fits["linear-06"]["parameters"]["k"]["value"]
+    assert abs(k6 / truths["linear-06"]["parameters"]["k"] - 1) <= 0.0055
+    assert any("errors in variables" in n for n in fits["linear-06"]["notes"])
 
 
 def test_clutch_pitch(evaluation):
