@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import lmfit
 import numpy as np
+
+if TYPE_CHECKING:  # lmfit (with scipy.stats) is imported by the estimators, not by a result
+    import lmfit
 
 
 @dataclass
