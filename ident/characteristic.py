@@ -881,15 +881,14 @@ def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
     p, cand, extra, unident, slip, sigma = f.p, f.cand, f.extra, f.unident, f.slip, f.sigma
     span = float(np.ptp(f.rec.torque))
     gap_name = cand.gap
-    if full.ls_values is not None:
-        # selection compares the least-squares fits (the corrected values do not minimise
-        # the residual, by design)
-        ls = full.predict(full.ls_values).copy() + full.ls_values.get("torque_offset", 0.0)
-        resid = (full.tq - ls) / sigma
+    # selection compares the least-squares fits (the errors-in-variables values do not
+    # minimise the residual, by design); predicted first, so that the law's buffers
+    # (memory) end at the solution
+    ls = (None if full.ls_values is None else
+          full.predict(full.ls_values) + full.ls_values.get("torque_offset", 0.0))
     law = full.predict(p).copy()
     pred = law + float(p["torque_offset"].value) if "torque_offset" in p else law
-    if full.ls_values is None:
-        resid = (full.tq - pred) / sigma
+    resid = (full.tq - (pred if ls is None else ls)) / sigma
     ty, tyd = full.law_twist(p.valuesdict())
     extra["best_fit"] = {"time": full.t.copy(), "torque": full.tq.copy(), "model": pred.copy(),
                          "twist": np.asarray(ty, dtype=float).copy(),

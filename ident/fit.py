@@ -30,6 +30,7 @@ from ident.result import (
     Z95,
     EventStats,
     FitResult,
+    ParameterEstimate,
     autocorrelation,
     fit_percent,
     parameter_estimates,
@@ -347,19 +348,19 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         cand = MODELS[m]
         if cand.reduces_to is None or not cand.refit_when_worse or first != "characteristic":
             continue
-        pool = outs
-        if cand.reduces_to not in outs:
+        simple = outs.get(cand.reduces_to)
+        if simple is None and len(models) == 1:
             # a forced model: the simpler one is fitted for the comparison only (it is not
             # a candidate and is not reported)
             with threadpool_limits(1):
-                simple = one(cand.reduces_to)
-            if isinstance(simple, IdentificationError):
-                continue
-            pool = {**outs, cand.reduces_to: simple}
-        o2 = _refit_nested(pool, m, cand, table, driveline, params, method, drift_tau,
-                           cache, skew_se)
-        outs[m] = pool[m]
+                got = one(cand.reduces_to)
+            simple = got if isinstance(got, EstimatorOutput) else None
+        if simple is None:  # (in auto selection: the simpler candidate failed)
+            continue
+        o2 = _refit_nested(outs[m], simple, m, cand, table, driveline, params, method,
+                           drift_tau, cache, skew_se)
         if o2 is not None:
+            outs[m] = o2
             for c in cands:
                 if c["model"] == m:
                     c.update(success=o2.success, bic=o2.bic, aic=o2.aic,
@@ -398,15 +399,15 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         res.data_estimate.setdefault("inertia_regression",
                                      {"I1": inert[0].to_dict(), "I2": inert[1].to_dict()})
     res.reliable, res.warnings = reliability(res, out)
-    if MODELS[best].slip and len(out.extra.get("slip_directions", [])) == 1:
+    one_way = len(out.extra.get("slip_directions", [])) == 1
+    if MODELS[best].slip and one_way:
         notes.append(
             "the clutch slipped in one direction only: the slip (and breakaway) torque is "
             "measured against the torque transducer's zero, and this record cannot separate "
             "it from a zero offset (a clutch slipping both ways would); its interval holds "
             "for a transducer zeroed before the run" + (
                 "" if torque_zero > 0 else " (torque_zero=, --torque-zero widens it)"))
-    notes += _zero_offset(res, table, best, len(out.extra.get("slip_directions", [])) == 1,
-                          torque_zero)
+    notes += _zero_offset(res, table, best, one_way, torque_zero)
     eiv = out.extra.get("errors_in_variables")
     if eiv and eiv.get("applied"):
         notes.append(
@@ -461,12 +462,7 @@ def _zero_offset(res: FitResult, table: pd.DataFrame, best: str, one_way_slip: b
                              else " (torque_zero=, --torque-zero widens it)"))
     if u > 0:
         for name, sens in moved.items():
-            pe = res.parameters.get(name)
-            if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
-                continue
-            se = float(np.hypot(pe.stderr, sens * u))
-            pe.stderr = se
-            pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
+            _widen(res.parameters.get(name), abs(sens) * u)
         if cand.slip and one_way_slip:
             notes.append(f"the slip torque's interval includes a transducer zero known to "
                          f"±{u:g} N·m (standard)")
@@ -478,11 +474,18 @@ def _add_calibration(res: FitResult, u: float) -> None:
     errors (and intervals) of the torque-scaled parameters."""
     for name in TORQUE_SCALED:
         pe = res.parameters.get(name)
-        if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
-            continue
-        se = float(np.hypot(pe.stderr, u * abs(pe.value)))
-        pe.stderr = se
-        pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
+        if pe is not None:
+            _widen(pe, u * abs(pe.value))
+
+
+def _widen(pe: ParameterEstimate | None, extra: float) -> None:
+    """Add ``extra`` (a standard uncertainty, the parameter's unit) in quadrature to a
+    varied, finite parameter's standard error and 95 % interval."""
+    if pe is None or not pe.vary or pe.stderr is None or not np.isfinite(pe.value):
+        return
+    se = float(np.hypot(pe.stderr, extra))
+    pe.stderr = se
+    pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
 
 
 #: knot spacings tried by ``drift_tau="auto"``, s (longest first)
@@ -537,17 +540,15 @@ def choose_drift_tau(table: pd.DataFrame, rate: float, psd0: float
                  "be biased low — record faster or cleaner speeds, or the angles")
 
 
-def _refit_nested(outs: dict[str, EstimatorOutput], m: str, cand: Candidate,
+def _refit_nested(o: EstimatorOutput, lin: EstimatorOutput, m: str, cand: Candidate,
                   table: pd.DataFrame, driveline: Driveline | None,
                   params: lmfit.Parameters | None, method: str, drift_tau: float | None,
                   cache: dict[Any, Any], skew_se: tuple[float, float] | None
                   ) -> EstimatorOutput | None:
-    """Refit candidate ``m`` from the solution of the simpler one it contains
-    (``cand.reduces_to``) when it fits worse than that one; the refit replaces ``outs[m]``
-    if it fits better (returned), else ``None``."""
-    lin = outs.get(cand.reduces_to or "")
-    if lin is None or float(outs[m].residual @ outs[m].residual) <= float(
-            lin.residual @ lin.residual):
+    """Candidate ``m``'s fit ``o`` refitted from the solution ``lin`` of the simpler one it
+    contains (``cand.reduces_to``) when it fits worse than that one: the refit if it fits
+    better than ``o``, else ``None``."""
+    if float(o.residual @ o.residual) <= float(lin.residual @ lin.residual):
         return None
     start = lmfit.Parameters()
     for name in ("k", "c", "twist_offset", "twist_drift"):
@@ -565,10 +566,9 @@ def _refit_nested(outs: dict[str, EstimatorOutput], m: str, cand: Candidate,
                       cache, skew_se)
     except IdentificationError:
         return None
-    if float(o2.residual @ o2.residual) >= float(outs[m].residual @ outs[m].residual):
+    if float(o2.residual @ o2.residual) >= float(o.residual @ o.residual):
         return None
-    o2.extra["refits"] = int(outs[m].extra.get("refits", 0)) + 1
-    outs[m] = o2
+    o2.extra["refits"] = int(o.extra.get("refits", 0)) + 1
     return o2
 
 

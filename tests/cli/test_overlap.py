@@ -8,25 +8,23 @@ import sys
 import textwrap
 
 import pytest
+from _fresh import fresh_python
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork: Linux")
 
 
+PRELUDE = """
+    import os, sys
+    import numpy as np
+    from pipelines.overlap import read_while_importing, FIT_MODULES
+    assert "lmfit" not in sys.modules
+    PARENT = os.getpid()
+"""
+
+
 def _run(body: str, env: dict[str, str] | None = None) -> str:
     """``body`` in a fresh interpreter (lmfit not imported yet, as in ``ptoid fit``)."""
-    import os
-
-    code = textwrap.dedent("""
-        import os, sys
-        import numpy as np
-        from pipelines.overlap import read_while_importing, FIT_MODULES
-        assert "lmfit" not in sys.modules
-        PARENT = os.getpid()
-    """) + textwrap.dedent(body)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**os.environ, **(env or {})}, timeout=120)
-    assert out.returncode == 0, out.stderr
-    return out.stdout.strip()
+    return fresh_python(textwrap.dedent(PRELUDE) + textwrap.dedent(body), env)
 
 
 def test_read_in_a_child_while_the_fit_modules_import():

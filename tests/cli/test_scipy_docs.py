@@ -3,24 +3,13 @@ they are instead of rewriting them at import (0.5 s of a fit)."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import textwrap
-
 import pytest
+from _fresh import fresh_python
 from scipy._lib import _array_api
 
 pytestmark = pytest.mark.skipif(
     not hasattr(_array_api, "xp_capabilities"),
     reason="this SciPy does not rewrite docstrings at import (before 1.16)")
-
-
-def _fresh(body: str, env: dict[str, str] | None = None) -> str:
-    out = subprocess.run([sys.executable, "-c", textwrap.dedent(body)], capture_output=True,
-                         text=True, env={**os.environ, **(env or {})}, timeout=120)
-    assert out.returncode == 0, out.stderr
-    return out.stdout.strip()
 
 
 CHECK = """
@@ -39,15 +28,15 @@ CHECK = """
 def test_docstrings_kept_and_functions_still_tagged():
     # kept: the function's own text, no backend table; the capability table is still
     # filled (SciPy's tests and dispatch read it); a second call sees scipy.stats imported
-    assert _fresh(CHECK) == "True False True True True False"
+    assert fresh_python(CHECK) == "True False True True True False"
 
 
 def test_scipys_own_behaviour_on_request():
-    assert _fresh(CHECK, {"PTOID_SCIPY_DOCS": "1"}) == "False True True True True False"
+    assert fresh_python(CHECK, {"PTOID_SCIPY_DOCS": "1"}) == "False True True True True False"
 
 
 def test_the_library_does_not_touch_scipy():
-    out = _fresh("""
+    out = fresh_python("""
         import ident.fit, pipelines.analyse, scipy.stats
         print("Array API Standard Support" in (scipy.stats.zscore.__doc__ or ""))
     """)
