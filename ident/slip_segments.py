@@ -17,7 +17,8 @@ Detection (:func:`detect_slip`):
    of the plateau. Every run ends a stuck segment.
 3. Each candidate is kept only if the twist offset fitted on the stuck samples either side of
    it (stiffness, damping, drift common; one offset per segment, solved linearly) jumps by
-   more than 5 twist-noise units (σ_T/k); otherwise the neighbouring segments are merged.
+   more than :data:`JUMP_UNITS` = 5 twist-noise units (σ_T/k); otherwise the neighbouring
+   segments are merged.
    So a torque peak that merely touches the plateau is not taken for a slip.
 
 The slip samples belong to the segment before them. The fitted law is the physical one given
@@ -34,6 +35,10 @@ import numpy as np
 
 from ident.char_start import normal_lstsq
 from ident.twist import TwistRecord, true_runs
+
+#: a slip run is kept when the twist offset jumps across it by more than this many
+#: twist-noise units σ_T/k (σ_T the torque noise SD, N·m; k the stiffness, N·m/rad)
+JUMP_UNITS = 5.0
 
 
 @dataclass
@@ -202,7 +207,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
             break
         if it == 5:
             break
-        tol = 5.0 * sigma / k
+        tol = JUMP_UNITS * sigma / k
         keep = []
         for a, b in runs:
             if b >= tq.size or a == 0:

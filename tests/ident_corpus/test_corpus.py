@@ -168,6 +168,22 @@ def test_one_sided_slip_says_the_zero_is_not_separable(fits, truths):
             assert not any("one direction only" in x for x in fits[n].get("notes", [])), n
 
 
+def test_slip_detection_note_where_the_twist_error_hides_the_slips(fits, truths):
+    """The fit says when the twist's error exceeds the offset jump that confirms a slip
+    (slip-02 and slip-04: 100 and 50 Hz ISOBUS speeds), and not where the slips stand out
+    (slip-01, slip-03: toothed wheel); the note's figures: c errors of 3-6 % where it is
+    given, under 2 % where it is not (errors against the truth, as the README's table)."""
+    noted = {n for n, f in fits.items()
+             if any(x.startswith("slip detection:") for x in f.get("notes", []))}
+    assert noted == {"slip-02", "slip-04"}, noted
+    for n in ("slip-01", "slip-02", "slip-03", "slip-04"):
+        err = abs(fits[n]["parameters"]["c"]["value"] / truths[n]["parameters"]["c"] - 1)
+        if n in noted:
+            assert 0.03 <= err <= 0.06, (n, err)
+        else:
+            assert err < 0.02, (n, err)
+
+
 ZERO_NOTE = re.compile(r"k moves by ([-+0-9.e]+) N·m/rad, [-+0-9.e]+ %, per N·m of b")
 
 
