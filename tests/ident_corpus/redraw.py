@@ -1,0 +1,131 @@
+"""One corpus case's truth through its sensor chain drawn again: how a fit scatters.
+
+``python -m tests.ident_corpus.redraw CASE [--seeds 21] [--workers 2] [--no-speed-noise]``
+
+The true motion of ``CASE`` is made exactly as :mod:`.generate` makes it; then the sensor
+set-up (:func:`.sensors.draw_setup`: gain, zero offsets, skew, noise levels, drops) and
+every draw of the sensor chain (:func:`.sensors.make_streams`) come from seed ``s``: seed 0
+continues the corpus's own Generator (the committed case's file, bit for bit), seeds
+1, 2, ... start from ``[CORPUS_SEED, index, 777, s]``. Each recording is written in the
+case's format, ingested with its channel map and fitted with ``ident.fit`` (default
+options, the case's model forced unless ``--auto``). Printed per seed: the relative errors
+of k and c against the truth times that draw's gain error, with their standard errors; at
+the end, the mean error (and the standard error of that mean), the SD of the errors, the
+mean stated standard error and the coverage of the 95 % intervals.
+
+``--no-speed-noise`` sets the speed channels' noise to 1e-9 (same draws otherwise, so seed
+by seed the recordings differ only in the speeds' noise). A diagnostic, not part of the
+suite: it takes about 6 s per seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import statistics
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from . import generate as G
+from . import sensors as sn
+from .cases import CASES, CORPUS_SEED
+
+SPEED_CHANNELS = ("eec1", "isobus", "edge")
+
+
+def _truth(index: int):
+    case = CASES[index]
+    rng = np.random.default_rng([CORPUS_SEED, index])
+    p = G.draw_physics(case, rng)
+    fn_guess = math.sqrt(p["k"] * (1 / p["I1"] + 1 / p["I2"])) / (2 * math.pi)
+    shape = G.load_shape(rng, fn_guess)
+    e = G.calibrate(case, p, shape, rng)
+    for _ in range(5):
+        truth, act = G.truth_motion(case, p, e, shape)
+        if G.element_acts(case.model, act):
+            break
+        e = G.stronger(case.model, e)
+    return case, truth, G.truth_parameters(case, p, e), rng
+
+
+def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
+    """Draw, write, ingest and fit one recording; relative errors against the truth × gain."""
+    import ident
+    from pipelines.recordings.ingest import ingest
+
+    case, truth, tp, rng = _truth(index)
+    r = rng if seed == 0 else np.random.default_rng([CORPUS_SEED, index, 777, seed])
+    setup = sn.draw_setup(r, case.duration, case.gaps)
+    if not speed_noise:
+        for ch in SPEED_CHANNELS:
+            setup.sigma[ch] = 1e-9
+    start = G.START_UNIX + G.START_STEP * index + 0.25
+    streams, _ = sn.make_streams(truth, r, setup, t_start=G.RUN_IN, duration=case.duration,
+                                 start_unix=start, eec1_hz=case.eec1_hz,
+                                 machine=case.machine, machine_hz=case.machine_hz,
+                                 torque_hz=case.torque_hz, bus2=case.bus2)
+    out = Path(tempfile.mkdtemp(prefix="redraw-"))
+    try:
+        shutil.copy(G.DBC, out)
+        fname = f"{case.name}.{case.fmt}"
+        if case.fmt == "mcap":
+            sn.write_mcap(out / fname, streams)
+        else:
+            sn.write_can(out / fname, streams, case.fmt)
+        (out / f"{fname}.signals.toml").write_text(G.signals_toml(case, fname))
+        table = ingest(out / fname, out / f"{fname}.signals.toml").table
+        res = ident.fit(table, model="auto" if auto else case.model)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    row: dict = {"seed": seed, "model": res.model, "gain": setup.gain}
+    for name in ("k", "c"):
+        pe = res.parameters[name]
+        true = tp[name] * setup.gain
+        row[name] = pe.value / true - 1.0
+        row[f"{name}_se"] = (pe.stderr or math.nan) / true
+        lo, hi = pe.ci95
+        row[f"{name}_covered"] = bool(lo <= true <= hi)
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("case")
+    ap.add_argument("--seeds", type=int, default=21, help="seeds 0 .. N-1 (default 21)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--no-speed-noise", action="store_true")
+    ap.add_argument("--auto", action="store_true", help="model selection instead of the "
+                    "case's model")
+    a = ap.parse_args(argv)
+    names = [c.name for c in CASES]
+    if a.case not in names:
+        print(f"unknown case {a.case!r}; one of: {', '.join(names)}", file=sys.stderr)
+        return 2
+    index = names.index(a.case)
+    with ProcessPoolExecutor(a.workers, mp_context=get_context("spawn")) as ex:
+        rows = list(ex.map(run_seed, [index] * a.seeds, range(a.seeds),
+                           [not a.no_speed_noise] * a.seeds, [a.auto] * a.seeds))
+    for r in rows:
+        print(f"seed {r['seed']:3d} {r['model']:10s} k {100 * r['k']:+6.2f} ± "
+              f"{100 * r['k_se']:.2f} %  c {100 * r['c']:+6.2f} ± {100 * r['c_se']:.2f} %  "
+              f"gain {r['gain']:.4f}")
+    for name in ("k", "c"):
+        v = [r[name] for r in rows]
+        if len(v) < 2:
+            break
+        sd = statistics.stdev(v)
+        print(f"{name}: mean error {100 * statistics.mean(v):+.2f} % "
+              f"(± {100 * sd / len(v) ** 0.5:.2f} %), SD {100 * sd:.2f} %, mean stated SE "
+              f"{100 * statistics.mean(r[f'{name}_se'] for r in rows):.2f} %, 95 % intervals "
+              f"cover {sum(r[f'{name}_covered'] for r in rows)}/{len(rows)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
