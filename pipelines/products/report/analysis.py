@@ -353,8 +353,12 @@ def operating_speed(table: pd.DataFrame) -> tuple[float, float] | None:
     cols = [c for c in ("speed_out", "speed_in") if c in table.columns]
     if not cols:
         return None
-    v = np.nanmean(table[cols].to_numpy(dtype=float), axis=1)
-    v = v[np.isfinite(v)]
+    x = table[cols].to_numpy(dtype=float)
+    ok = np.isfinite(x)
+    n = ok.sum(axis=1)
+    # the mean of the finite speeds of each row; rows with none (a gap in both) left out,
+    # as np.nanmean would, without its "Mean of empty slice" warning
+    v = np.where(ok, x, 0.0).sum(axis=1)[n > 0] / n[n > 0]
     if v.size == 0 or float(np.median(v)) <= 0:
         return None
     lo, hi = (float(x) for x in np.percentile(v, [1, 99]))
