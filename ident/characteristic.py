@@ -944,8 +944,16 @@ def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
         nfev=int(nfev), covar=covar, var_names=var_names, extra=extra)
 
 
-#: Gauss-Newton rounds of the twist-offset spline and the law parameters
-DRIFT_ROUNDS = 4
+#: Gauss-Newton rounds of the twist-offset spline and the law parameters (each round ends
+#: early once the cost or the correction stops moving). Four were too few where the spline
+#: takes a large wander (tens of mrad): on three-as-two-01's truth with its sensor chain
+#: drawn again (`python -m tests.ident_corpus.redraw three-as-two-01`), 4 of 21 draws had
+#: k 19-35 % low with 3-5 % standard errors; with 8, k is −0.16 % on average, SD 0.58 %
+#: (2026-12-24). With 20, slip-02's linear candidate absorbs the slips into the spline and
+#: wins the selection, so the cap stays at 8.
+DRIFT_ROUNDS = 8
+#: the rounds also end once no law parameter moved by more than this share in the last one
+DRIFT_PARAM_TOL = 1e-4
 #: debias the law parameters for the speed-integrated twist's error (:mod:`ident.eiv`)
 EIV_CORRECTION = True
 #: Newton steps of the corrected score
@@ -1074,10 +1082,12 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         if not accepted:
             full.y0, full.ys, full.yd = y0, ys, yd
             break
+        moved = max((abs(q[nm].value - p[nm].value) / max(abs(p[nm].value), 1e-300)
+                     for nm in var_names if not nm.startswith("twist_")), default=0.0)
         p, coef = q, coef + lam * a
         y0, ys, yd = full.y0, full.ys, full.yd
         small = (best - c) < 1e-6 * best or \
-            float(np.sqrt(np.mean(dy ** 2))) < 1e-3 * ystd
+            float(np.sqrt(np.mean(dy ** 2))) < 1e-3 * ystd or moved < DRIFT_PARAM_TOL
         best = c
         if small:
             break

@@ -322,3 +322,17 @@ def test_readme_states_the_achieved_counts():
         achieved = line.split("|")[2]
         counts = [int(m) for m in re.findall(r"(\d+) / \d+", achieved)]
         assert counts[:len(keys)] == [ACHIEVED[k] for k in keys], (label, achieved)
+
+
+def test_a_large_twist_wander_is_taken_up():
+    """Draw 19 of three-as-two-01's sensor chain (:mod:`.redraw`; the same truth) needs the
+    drift spline to take up about 11 mrad rms of wander: with 4 rounds of spline and law the
+    linear fit stopped at k 34.7 % low behind a 4.8 % standard error; with up to 8 it is
+    within 0.5 % (−0.12 % when written), inside its interval."""
+    from .redraw import run_seed
+
+    index = [c.name for c in CASES].index("three-as-two-01")
+    row = run_seed(index, 19, speed_noise=True, auto=False)
+    assert row["model"] == "linear"
+    assert abs(row["k"]) < 0.005, row
+    assert row["k_covered"], row
