@@ -83,13 +83,14 @@ def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
         res = ident.fit(table, model="auto" if auto else case.model)
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    row: dict = {"seed": seed, "model": res.model, "gain": setup.gain}
+    row: dict = {"seed": seed, "model": res.model, "gain": setup.gain,
+                 "reliable": res.reliable, "warnings": list(res.warnings)}
     for name in ("k", "c"):
         pe = res.parameters[name]
         true = tp[name] * setup.gain
         row[name] = pe.value / true - 1.0
-        row[f"{name}_se"] = (pe.stderr or math.nan) / true
-        lo, hi = pe.ci95
+        row[f"{name}_se"] = (pe.stderr if pe.stderr is not None else math.nan) / true
+        lo, hi = pe.ci95 if pe.ci95 is not None else (math.nan, math.nan)
         row[f"{name}_covered"] = bool(lo <= true <= hi)
     return row
 
@@ -114,15 +115,18 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         print(f"seed {r['seed']:3d} {r['model']:10s} k {100 * r['k']:+6.2f} ± "
               f"{100 * r['k_se']:.2f} %  c {100 * r['c']:+6.2f} ± {100 * r['c_se']:.2f} %  "
-              f"gain {r['gain']:.4f}")
+              f"gain {r['gain']:.4f}" + ("" if r["reliable"] else
+                                         "  UNRELIABLE: " + "; ".join(r["warnings"])))
     for name in ("k", "c"):
         v = [r[name] for r in rows]
         if len(v) < 2:
             break
         sd = statistics.stdev(v)
+        v = [x for x in v if math.isfinite(x)]
         print(f"{name}: mean error {100 * statistics.mean(v):+.2f} % "
               f"(± {100 * sd / len(v) ** 0.5:.2f} %), SD {100 * sd:.2f} %, mean stated SE "
-              f"{100 * statistics.mean(r[f'{name}_se'] for r in rows):.2f} %, 95 % intervals "
+              f"{100 * statistics.mean(r[f'{name}_se'] for r in rows):.2f} % (nan: a fit without "
+              "an interval), 95 % intervals "
               f"cover {sum(r[f'{name}_covered'] for r in rows)}/{len(rows)}")
     return 0
 
