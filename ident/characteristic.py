@@ -716,6 +716,24 @@ def _warm_spline(f: _Fit, drift_tau: float | None, cache: dict[Any, Any] | None)
     f.extra["drift_warm_start"] = "the linear candidate's spline"
 
 
+#: a torque plateau at the bottom of the record within this share of max|T| of zero is taken
+#: for the open shaft's level (the transducer's zero offset) by the start stage
+OPEN_LEVEL_SHARE = 0.05
+
+
+def _open_level(torque: np.ndarray, sigma: float) -> float:
+    """The torque an open (overrunning, free-play) shaft reads, N·m: the sharpest density
+    peak in the lower half of the torque (:func:`ident.slip_segments.plateau_level` on the
+    mirrored torque), when it lies within :data:`OPEN_LEVEL_SHARE` of max|T| of zero; else
+    0. A transducer zero offset b puts that level at b instead of 0."""
+    from ident.slip_segments import plateau_level
+
+    top = float(np.max(torque))
+    level = top - plateau_level(top - torque, sigma)
+    span = float(np.max(np.abs(torque)))
+    return level if abs(level) <= OPEN_LEVEL_SHARE * span else 0.0
+
+
 def _start_values(f: _Fit) -> None:
     """Start values from the data (:func:`ident.char_start.data_start`, or the slip
     detection), the caller's where given, the better of the two on the hard law."""
@@ -749,6 +767,16 @@ def _start_values(f: _Fit) -> None:
     else:
         sidx = _subsample(f.n_all, 200_000)
         srec = rec if sidx is None else _sub_record(rec, sidx)
+        zero = _open_level(rec.torque, f.sigma) if (
+            cand.opens and "torque_offset" in p and p["torque_offset"].vary
+            and "torque_offset" not in f.given) else 0.0
+        if zero:
+            # the start stage finds the open shaft by T > threshold: measured against the
+            # transducer's zero, not against 0 (a zero offset above the threshold would
+            # leave the clutch engaged throughout, and the fit in the wrong basin)
+            srec = dataclasses.replace(srec, torque=srec.torque - zero)
+            p["torque_offset"].value = zero
+            extra["open_level"] = zero
         start = data_start(cand, srec, f.threshold, off0, vary_off, p["twist_drift"].value,
                            vary_drift, gap_known=None if gap_name is None or p[gap_name].vary
                            else p[gap_name].value, vary_scale=vary_scale, pitch=f.pitch)

@@ -336,3 +336,18 @@ def test_a_large_twist_wander_is_taken_up():
     assert row["model"] == "linear"
     assert abs(row["k"]) < 0.005, row
     assert row["k_covered"], row
+
+
+def test_an_overrun_under_a_positive_transducer_zero():
+    """Draw 2 of overrun-02's sensor chain (:mod:`.redraw`) has a shaft zero offset of
+    +2.5 % of the torque range (+17 N·m), above the contact threshold (13.4 N·m): the start
+    stage found the open shaft by T > threshold against 0, never saw the 53 overruns, and
+    auto selection chose an unreliable linear fit (k −8 %, c +38 %). Measured against the
+    open shaft's own level, the overrun clutch is found with k and c in tolerance."""
+    from .redraw import run_seed
+
+    index = [c.name for c in CASES].index("overrun-02")
+    row = run_seed(index, 2, speed_noise=True, auto=True)
+    assert row["model"] == "overrun", row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    assert row["reliable"] and row["k_covered"], row
