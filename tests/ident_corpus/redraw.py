@@ -125,8 +125,10 @@ def main(argv: list[str] | None = None) -> int:
         v = [x for x in v if math.isfinite(x)]
         print(f"{name}: mean error {100 * statistics.mean(v):+.2f} % "
               f"(± {100 * sd / len(v) ** 0.5:.2f} %), SD {100 * sd:.2f} %, mean stated SE "
-              f"{100 * statistics.mean(r[f'{name}_se'] for r in rows):.2f} % (nan: a fit without "
-              "an interval), 95 % intervals "
+              f"{100 * statistics.mean(r[f'{name}_se'] for r in rows):.2f} %"
+              + (" (nan: a fit without an interval)"
+                 if any(not math.isfinite(r[f"{name}_se"]) for r in rows) else "")
+              + ", 95 % intervals "
               f"cover {sum(r[f'{name}_covered'] for r in rows)}/{len(rows)}")
     return 0
 
