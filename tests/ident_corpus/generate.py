@@ -426,11 +426,11 @@ def _jsonable(x):
     return x
 
 
-def build_case(index: int, outdir: str) -> tuple[str, float]:
-    """Generate one recording with its channel map and truth; returns (name, seconds)."""
-    t_wall = time.perf_counter()
+def draw_truth(index: int) -> tuple[Case, dict, dict, ref.Multisine, sn.TruthSignals, dict,
+                                    np.random.Generator]:
+    """Case ``index``'s physics ``p``, element settings ``e``, load shape, true motion and
+    activity, and its Generator as the sensor chain continues it."""
     case = CASES[index]
-    out = Path(outdir)
     rng = np.random.default_rng([CORPUS_SEED, index])
     p = draw_physics(case, rng)
     fn_guess = math.sqrt(p["k"] * (1 / p["I1"] + 1 / p["I2"])) / (2 * math.pi)
@@ -444,18 +444,40 @@ def build_case(index: int, outdir: str) -> tuple[str, float]:
     else:
         raise RuntimeError(f"{case.name}: the element does not act in the record: {act}")
     act["calibration_attempts"] = attempt
-    setup = sn.draw_setup(rng, case.duration, case.gaps)
-    start = START_UNIX + START_STEP * index + 0.25
+    return case, p, e, shape, truth, act, rng
+
+
+def record_start(index: int) -> float:
+    """Unix time of case ``index``'s first logged frame, s."""
+    return START_UNIX + START_STEP * index + 0.25
+
+
+def write_recording(index: int, truth: sn.TruthSignals, rng: np.random.Generator,
+                    setup: sn.SensorSetup, outdir: Path) -> tuple[str, int, dict]:
+    """Case ``index``'s sensor chain on ``truth`` (draws from ``rng``), written to
+    ``outdir`` with its channel map; returns (file name, frames written, stream info)."""
+    case = CASES[index]
     streams, info = sn.make_streams(truth, rng, setup, t_start=RUN_IN, duration=case.duration,
-                                    start_unix=start, eec1_hz=case.eec1_hz,
+                                    start_unix=record_start(index), eec1_hz=case.eec1_hz,
                                     machine=case.machine, machine_hz=case.machine_hz,
                                     torque_hz=case.torque_hz, bus2=case.bus2)
     fname = f"{case.name}.{case.fmt}"
     if case.fmt == "mcap":
-        n = sn.write_mcap(out / fname, streams)
+        n = sn.write_mcap(outdir / fname, streams)
     else:
-        n = sn.write_can(out / fname, streams, case.fmt)
-    (out / f"{fname}.signals.toml").write_text(signals_toml(case, fname))
+        n = sn.write_can(outdir / fname, streams, case.fmt)
+    (outdir / f"{fname}.signals.toml").write_text(signals_toml(case, fname))
+    return fname, n, info
+
+
+def build_case(index: int, outdir: str) -> tuple[str, float]:
+    """Generate one recording with its channel map and truth; returns (name, seconds)."""
+    t_wall = time.perf_counter()
+    out = Path(outdir)
+    case, p, e, shape, truth, act, rng = draw_truth(index)
+    setup = sn.draw_setup(rng, case.duration, case.gaps)
+    start = record_start(index)
+    fname, n, info = write_recording(index, truth, rng, setup, out)
     params = truth_parameters(case, p, e)
     fn, zeta = natural_frequency(case, p, e)
     gain = setup.gain

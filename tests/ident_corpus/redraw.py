@@ -39,46 +39,22 @@ from .cases import CASES, CORPUS_SEED
 SPEED_CHANNELS = ("eec1", "isobus", "edge")
 
 
-def _truth(index: int):
-    case = CASES[index]
-    rng = np.random.default_rng([CORPUS_SEED, index])
-    p = G.draw_physics(case, rng)
-    fn_guess = math.sqrt(p["k"] * (1 / p["I1"] + 1 / p["I2"])) / (2 * math.pi)
-    shape = G.load_shape(rng, fn_guess)
-    e = G.calibrate(case, p, shape, rng)
-    for _ in range(5):
-        truth, act = G.truth_motion(case, p, e, shape)
-        if G.element_acts(case.model, act):
-            break
-        e = G.stronger(case.model, e)
-    return case, truth, G.truth_parameters(case, p, e), rng
-
-
 def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
     """Draw, write, ingest and fit one recording; relative errors against the truth × gain."""
     import ident
     from pipelines.recordings.ingest import ingest
 
-    case, truth, tp, rng = _truth(index)
+    case, p, e, _, truth, _, rng = G.draw_truth(index)
+    tp = G.truth_parameters(case, p, e)
     r = rng if seed == 0 else np.random.default_rng([CORPUS_SEED, index, 777, seed])
     setup = sn.draw_setup(r, case.duration, case.gaps)
     if not speed_noise:
         for ch in SPEED_CHANNELS:
             setup.sigma[ch] = 1e-9
-    start = G.START_UNIX + G.START_STEP * index + 0.25
-    streams, _ = sn.make_streams(truth, r, setup, t_start=G.RUN_IN, duration=case.duration,
-                                 start_unix=start, eec1_hz=case.eec1_hz,
-                                 machine=case.machine, machine_hz=case.machine_hz,
-                                 torque_hz=case.torque_hz, bus2=case.bus2)
     out = Path(tempfile.mkdtemp(prefix="redraw-"))
     try:
         shutil.copy(G.DBC, out)
-        fname = f"{case.name}.{case.fmt}"
-        if case.fmt == "mcap":
-            sn.write_mcap(out / fname, streams)
-        else:
-            sn.write_can(out / fname, streams, case.fmt)
-        (out / f"{fname}.signals.toml").write_text(G.signals_toml(case, fname))
+        fname, _, _ = G.write_recording(index, truth, r, setup, out)
         table = ingest(out / fname, out / f"{fname}.signals.toml").table
         res = ident.fit(table, model="auto" if auto else case.model)
     finally:
