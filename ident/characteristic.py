@@ -411,11 +411,15 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
         if prior and nm in prior:
             info_p[j, j] = 1.0 / prior[nm][1] ** 2
     a = jd.T @ jd / s2 + info_p
+    # a parameter the residual does not depend on (a zero column and no prior) is left
+    # out: zero rows and columns, rather than no covariance for any parameter
+    on = np.flatnonzero(np.diag(a) > 0)
+    inv = np.zeros((m, m))
     try:
-        inv = np.linalg.inv(a)
+        inv[np.ix_(on, on)] = np.linalg.inv(a[np.ix_(on, on)])
     except np.linalg.LinAlgError:
         return None, {}
-    if not (np.all(np.isfinite(inv)) and np.all(np.diag(inv) > 0)):
+    if not (on.size and np.all(np.isfinite(inv)) and np.all(np.diag(inv)[on] > 0)):
         return None, {}
     tau = _acf_time(rd)
     blk = int(np.clip(round(4.0 * tau), 1, max(n_data // 20, 1)))
@@ -424,7 +428,8 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
     if nb >= 5:
         g = (jd[:nb * blk] * rd[:nb * blk, None]).reshape(nb, blk, -1).sum(axis=1)
         hac = inv @ (g.T @ g / s2**2 + info_p) @ inv
-        fac = np.maximum(np.sqrt(np.clip(np.diag(hac), 0.0, None) / np.diag(inv)), 1.0)
+        fac[on] = np.maximum(np.sqrt(np.clip(np.diag(hac)[on], 0.0, None)
+                                     / np.diag(inv)[on]), 1.0)
     cov = inv * np.outer(fac, fac)
     return cov, {"hac_block": blk, "residual_acf_time": tau,
                  "se_inflation": dict(zip(names, fac.tolist(), strict=True))}
@@ -467,11 +472,21 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
         info["gn_steps"] = it + 1
         if rel < 1e-7:
             break  # a negligible step: the Jacobian at its start serves the covariance
+    flat = _sprag_flat_offsets(prob, v, names) if covariance else []
+    if flat:
+        # the values moved along a direction the residual does not depend on: the same
+        # residual, and the Jacobian at the placed values
+        r = prob.residual(v).copy()
+        jac = _jacobian(prob, v, names, p, r)
+        info["flat_offsets"] = flat
     out = p.copy()
     for n in names:
         out[n].value = v[n]
     if not covariance:
         return out, None, info
+    for j, nm in enumerate(names):
+        if nm in flat:
+            jac[:, j] = 0.0
     if project is not None and jac.shape[1]:
         jac = project(jac)
     cov, cinfo = _covariance(jac, r, prob.tq.size, names, prob.prior)
@@ -480,8 +495,36 @@ def _gauss_newton(prob: _Problem, p: lmfit.Parameters, names: list[str], n_iter:
         info["jacobian"] = jac
     if cov is not None:
         for j, nm in enumerate(names):
-            out[nm].stderr = float(np.sqrt(cov[j, j]))
+            out[nm].stderr = float(np.sqrt(cov[j, j])) if cov[j, j] > 0 else None
     return out, cov, info
+
+
+def _sprag_flat_offsets(prob: _Problem, v: dict[str, float], names: list[str]) -> list[str]:
+    """Segment twist offsets a sprag's memory makes irrelevant, placed at their edge.
+
+    A sprag (pitch 0) whose segment starts with the shaft overrunning (``u < 0`` at the
+    segment's first sample) takes its engagement from the twist there: every offset below
+    the engagement point gives the same residual, and a fit can run off along it (an
+    offset of −1.8e5 rad was seen after a 4 ms gap). Such an offset is set to that edge
+    (``u = 0``: the segment begins at engagement; the residual is the same) and its
+    Jacobian column is held at zero for the covariance (not determined by the data). The
+    names moved are returned; ``v`` is changed in place.
+    """
+    if not (prob.memory and prob.pitch == 0.0) or prob.cand.slip:
+        return []
+    starts = np.flatnonzero(np.r_[True, prob.seg[1:] != prob.seg[:-1]])
+    drift, scale = v.get("twist_drift", 0.0), v.get("twist_scale", 0.0)
+    flat = []
+    for i0 in starts:
+        s = int(prob.seg[i0])
+        nm = "twist_offset" if s == 0 else f"twist_offset_{s}"
+        if nm not in names:
+            continue
+        base = float(prob.ys[i0] + drift * prob.t[i0] + scale * prob.bs[i0])
+        if base + v[nm] < 0.0:
+            v[nm] = -base
+            flat.append(nm)
+    return flat
 
 
 def fit_characteristic(table: pd.DataFrame, model: str, *, params: lmfit.Parameters | None = None,

@@ -351,3 +351,20 @@ def test_an_overrun_under_a_positive_transducer_zero():
     assert row["model"] == "overrun", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
     assert row["reliable"] and row["k_covered"], row
+
+
+def test_a_sprag_segment_that_starts_overrunning():
+    """Draw 8 of overrun-02's sensor chain has a 4 ms gap at 3.51 s. The second segment
+    starts with the shaft overrunning, so a sprag takes its engagement from the twist
+    there and the segment's twist offset drops out of the residual. The fit ran that
+    offset off to −1.8e5 rad, the covariance was singular, and k and c had no standard
+    errors (fit flagged unreliable). Placed at the engagement edge and left out of the
+    covariance, the fit is reliable and its intervals cover k and c."""
+    from .redraw import run_seed
+
+    index = [c.name for c in CASES].index("overrun-02")
+    row = run_seed(index, 8, speed_noise=True, auto=True)
+    assert row["model"] == "overrun", row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    assert row["reliable"] and row["k_covered"] and row["c_covered"], row
+    assert not row["warnings"], row
