@@ -85,6 +85,7 @@ from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
 from ident.laws import residual_kernel, slip_stick_law
 from ident.models import Candidate, candidate
+from ident.noise import correlation_time
 from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
 
@@ -372,21 +373,6 @@ _SCALES = {"k": 1.0, "c": 1e-2, "backlash": 1e-4, "freeplay": 1e-4, "slip_torque
            "torque_offset": 1e-2}
 
 
-def _acf_time(r: np.ndarray) -> float:
-    """Integrated autocorrelation time of a residual, samples (1 for white noise)."""
-    r = r[:100_000]  # enough for the correlation time, cheap on long records
-    n = r.size
-    rr = r - r.mean()
-    den = float(rr @ rr)
-    if den <= 0 or n <= 50:
-        return 1.0
-    lags = min(200, n // 10)
-    acf = np.array([float(rr[:-k] @ rr[k:]) / den for k in range(1, lags + 1)])
-    cut = np.flatnonzero(acf < 0.05)
-    m = int(cut[0]) if cut.size else lags
-    return max(1.0 + 2.0 * float(np.sum(acf[:m])), 1.0)
-
-
 def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
                 prior: dict[str, tuple[float, float]] | None = None
                 ) -> tuple[np.ndarray | None, dict[str, Any]]:
@@ -421,7 +407,7 @@ def _covariance(jac: np.ndarray, r: np.ndarray, n_data: int, names: list[str],
         return None, {}
     if not (on.size and np.all(np.isfinite(inv)) and np.all(np.diag(inv)[on] > 0)):
         return None, {}
-    tau = _acf_time(rd)
+    tau = correlation_time(rd)
     blk = int(np.clip(round(4.0 * tau), 1, max(n_data // 20, 1)))
     nb = n_data // blk
     fac = np.ones(m)

@@ -26,6 +26,7 @@ from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
 from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
 from ident.models import MODELS, Candidate, candidate
+from ident.noise import correlation_time
 from ident.result import (
     Z95,
     EventStats,
@@ -55,6 +56,10 @@ MAX_REDUCED_CHI2 = 5.0
 #: an element is claimed only on strong evidence: a more complex model must lower the BIC
 #: (on the effective sample size) by more than this (Kass & Raftery: 6-10 is "strong")
 BIC_TIE = 6.0
+#: the effective sample size of model selection: ``"integrated"`` n/τ with τ the
+#: integrated autocorrelation time (:func:`ident.noise.correlation_time`), or ``"ar1"``
+#: n·(1 − ρ1)/(1 + ρ1)
+SELECTION_NEFF = "integrated"
 
 
 def select_model(outs: Mapping[str, EstimatorOutput]) -> str:
@@ -650,14 +655,17 @@ def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str
     """
     rss = {m: float(o.residual @ o.residual) for m, o in outs.items()}
     ref = min(rss, key=lambda m: rss[m])
-    r = outs[ref].residual
-    rr = r - r.mean()
-    rho = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300)) if rr.size > 2 else 0.0
-    rho = float(np.clip(rho, 0.0, 0.999))
+    tau = correlation_time(outs[ref].residual) if SELECTION_NEFF == "integrated" else 0.0
+    if SELECTION_NEFF != "integrated":
+        r = outs[ref].residual
+        rr = r - r.mean()
+        rho = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300)) if rr.size > 2 else 0.0
+        rho = float(np.clip(rho, 0.0, 0.999))
+        tau = (1.0 + rho) / (1.0 - rho)
     bic = {}
     for m, o in outs.items():
         n = max(o.residual.size, 1)
-        neff = max(n * (1.0 - rho) / (1.0 + rho), 2.0)
+        neff = max(n / tau, 2.0)
         bic[m] = float(neff * np.log(max(rss[m], 1e-300) / n) + o.n_free * np.log(neff))
     best = min(bic, key=lambda m: bic[m])
     for m in SIMPLICITY:

@@ -58,3 +58,39 @@ def quantisation_step(x: np.ndarray) -> float:
         return 0.0
     r = d / q
     return q if bool(np.all(np.abs(r - np.round(r)) < 1e-3)) else 0.0
+
+
+def correlation_time(r: np.ndarray, max_lag: int = 200, cut: float = 0.05) -> float:
+    """Integrated autocorrelation time of a residual, samples (1 for white noise).
+
+    ``τ = 1 + 2·Σ ρ_k`` over the lags before the sample autocorrelation ``ρ_k`` first falls
+    below ``cut`` (at most ``max_lag``; the first 100 000 samples serve). ``n/τ`` is the
+    number of independent samples of a correlated series; unlike the AR(1) form
+    ``(1 + ρ1)/(1 − ρ1)`` it counts the slow part of the correlation (a twist error that
+    wanders over tenths of a second), not only the first lag's.
+
+    Parameters
+    ----------
+    r : ndarray
+        Residual (any unit), finite.
+    max_lag : int
+        Largest lag summed, samples.
+    cut : float
+        The sum stops at the first lag whose autocorrelation is below this.
+
+    Returns
+    -------
+    float
+        τ ≥ 1, samples.
+    """
+    r = np.asarray(r, dtype=float)[:100_000]
+    n = r.size
+    rr = r - r.mean()
+    den = float(rr @ rr)
+    if den <= 0 or n <= 50:
+        return 1.0
+    lags = min(max_lag, n // 10)
+    acf = np.array([float(rr[:-k] @ rr[k:]) / den for k in range(1, lags + 1)])
+    below = np.flatnonzero(acf < cut)
+    m = int(below[0]) if below.size else lags
+    return max(1.0 + 2.0 * float(np.sum(acf[:m])), 1.0)

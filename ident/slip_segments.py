@@ -78,7 +78,9 @@ def plateau_level(torque: np.ndarray, sigma: float) -> float:
     The histogram (bins of one noise SD) is divided by a local baseline, the median of the
     bins 4 to 25 bins either side: a plateau is a spike a few noise SDs wide standing well
     above the density of the stuck motion around it (whose bulk, e.g. near the mean load,
-    is broad and lumpy, but not several times denser than its own neighbourhood).
+    is broad and lumpy, but not several times denser than its own neighbourhood). Of the
+    bins that stand as sharply (a ratio of at least half the sharpest, and 1.5), the one
+    with the largest Poisson excess ``(h − base)/√base`` is taken.
     """
     a = np.abs(torque)
     half = float(np.percentile(a, 50.0))
@@ -102,7 +104,17 @@ def plateau_level(torque: np.ndarray, sigma: float) -> float:
     floor = max(5.0, 0.05 * float(np.median(hs)))
     ratio = hs / np.maximum(base, floor)
     ratio[edges[1:] <= half] = -np.inf  # only the upper half of |T| is searched
-    i = int(np.argmax(ratio))
+    # of the bins that stand as sharply (at least half the sharpest ratio, and 1.5), the
+    # one with the most significant excess over its baseline: a breakaway's peaks pile up
+    # at one torque too, a few counts a bin where the density above them is nil, so their
+    # ratio can equal the slip plateau's (slip-03: 2.07 against 2.08) on a tenth of its
+    # samples
+    sharp = ratio >= max(0.5 * float(np.max(ratio)), 1.5)
+    if np.any(sharp):
+        z = np.where(sharp, (hs - base) / np.sqrt(np.maximum(base, floor)), -np.inf)
+        i = int(np.argmax(z))
+    else:
+        i = int(np.argmax(ratio))
     centre = 0.5 * (edges[i] + edges[i + 1])
     near = top[np.abs(top - centre) < 4.0 * sigma + w]
     return float(np.median(near)) if near.size else centre

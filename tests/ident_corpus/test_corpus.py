@@ -368,3 +368,32 @@ def test_a_sprag_segment_that_starts_overrunning():
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
     assert row["reliable"] and row["k_covered"] and row["c_covered"], row
     assert not row["warnings"], row
+
+
+def test_a_linear_record_with_a_slow_twist_error_stays_linear():
+    """Draw 6 of linear-01's sensor chain: a 1.5 mrad twist error for 0.4 s around a
+    torque peak, which the 0.5 s drift spline does not follow. The slip candidate put a
+    24 ms "slip" there (its offset step takes up the error) and won by 34 in BIC, on an
+    effective sample size from the lag-1 autocorrelation (AR(1): 5.6 samples a degree of
+    freedom); the residual's integrated autocorrelation time is 43 samples, and on that
+    the linear model wins by 12."""
+    from .redraw import run_seed
+
+    index = [c.name for c in CASES].index("linear-01")
+    row = run_seed(index, 6, speed_noise=True, auto=True)
+    assert row["model"] == "linear", row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+
+
+def test_a_slip_plateau_beside_the_breakaway_peaks():
+    """Draw 4 of slip-03's sensor chain (breakaway 680 N·m, slip 618 N·m): the breakaway
+    peaks pile up at one torque, a few counts a bin where nothing lies above them, and
+    their density ratio (2.79) beat the slip plateau's (2.65) on a fifth of its samples;
+    two "slips" at 675 N·m were found, the slip fit lost to linear (k −1.7 %, c +7.8 %).
+    The plateau is now the most significant of the sharp peaks."""
+    from .redraw import run_seed
+
+    index = [c.name for c in CASES].index("slip-03")
+    row = run_seed(index, 4, speed_noise=True, auto=True)
+    assert row["model"] == "slip", row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
