@@ -648,9 +648,12 @@ def _fold_zero_element(outs: dict[str, EstimatorOutput], cands: list[dict[str, A
 
 def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str, float]]:
     """Selection by BIC on the effective sample size of coloured residuals (IDENT.md):
-    ``BIC = n_eff·ln(RSS/n) + p·ln(n_eff)``, ``n_eff = n·(1 − ρ1)/(1 + ρ1)`` with ρ1 the
-    lag-1 autocorrelation of the best-fitting candidate's residual (one n_eff for all, so
-    that the comparison stays a likelihood comparison). A simpler model within
+    ``BIC = n_eff·ln(RSS/n) + p·ln(n_eff)``, ``n_eff = n/τ`` with τ the integrated
+    autocorrelation time of the best-fitting candidate's residual
+    (:func:`ident.noise.correlation_time`; one n_eff for all, so that the comparison stays
+    a likelihood comparison). The AR(1) form ``n·(1 − ρ1)/(1 + ρ1)`` (``SELECTION_NEFF =
+    "ar1"``) counts only the first lag: a twist error that wanders over tenths of a second
+    made a 24 ms "slip" significant on a linear record. A simpler model within
     :data:`BIC_TIE` of the best is preferred. Returns the model and every candidate's BIC.
     """
     rss = {m: float(o.residual @ o.residual) for m, o in outs.items()}
