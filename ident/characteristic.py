@@ -972,6 +972,17 @@ def _verdict(f: _Fit, res: Any, full: _Problem, covar: np.ndarray | None,
         extra["disengaged_share"] = float(np.mean(~engaged))
         extra["engaged"] = engaged
         extra["engaged_time"] = full.t.copy()  # the sample times of the mask, s
+        if cand.overrun and engaged.all() and "torque_offset" in p and \
+                p["torque_offset"].vary:
+            # a sprag's memory that only ratchets (never an open shaft) takes up one-sided
+            # twist jumps, e.g. a slip clutch's, at no cost in parameters: slip-02's sensor
+            # chain, draw 10, chose such an "overrun" with k −15 % and a torque offset of
+            # −440 ± 4.6e8 N·m
+            unident["torque_offset"] = (
+                "unidentifiable: the overrun clutch never opened in this record (the law's "
+                "torque never vanished), so the open shaft's level (the torque offset) is "
+                "not determined and the clutch is not shown; the linear model describes a "
+                "record without an overrun")
     if cand.overrun and full.memory:
         mem = full.mem
         resets = int(np.count_nonzero(np.abs(np.diff(mem)) > 0.0))
@@ -1104,6 +1115,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         if EIV_CORRECTION:
             p = _eiv_correction(full, p, var_names, lambda j: j, extra)
         p, covar, gn = _gauss_newton(full, p, var_names, n_iter=0)
+        p = _relevel(full, p, var_names, extra)
         extra["drift_spline"] = {"tau_s": tau, "coefficients": 0}
         return p, None, gn
     # a warm start (the linear candidate's spline, already in the twist) is part of it
@@ -1168,6 +1180,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
                                       extra)
     # the spline's constant and linear parts are the offsets' and the drift's: those are
     # no longer separately determined (their values only place the spline)
+    p = _relevel(full, p, var_names, extra)
     for name in p:
         if name.startswith("twist_offset") or name == "twist_drift":
             p[name].stderr = None
@@ -1239,6 +1252,29 @@ def _eiv_correction(full: _Problem, p: lmfit.Parameters, names: list[str],
     extra["errors_in_variables"] = {"twist_error_sd_rad": se, "steps": steps,
                                     "applied": applied, "relative_change": change}
     return p
+
+
+def _relevel(full: _Problem, p: lmfit.Parameters, names: list[str],
+             extra: dict[str, Any]) -> lmfit.Parameters:
+    """The twist offsets and drift at their least-squares values for the corrected law.
+
+    The errors-in-variables step is taken with the nuisance's columns projected out, i.e.
+    with the nuisance following the law at its least-squares values; left where they were,
+    a k moved by 4 % (slip-02's sensor chain, draw 1) misplaced the level of the prediction
+    by 4 % of the mean torque (fit 36 % against 81 %: the fit was reported as failed). Done
+    after the covariance, which stays the one at the least-squares nuisance; the slip
+    model solves its offsets inside the residual.
+    """
+    nuisance = [nm for nm in names if nm.startswith("twist_")]
+    eiv = extra.get("errors_in_variables") or {}
+    if not (nuisance and eiv.get("applied") and eiv.get("steps")) or full.cand.slip:
+        return p
+    q, _, _ = _gauss_newton(full, p, nuisance, n_iter=2, covariance=False)
+    for nm in names:
+        if not nm.startswith("twist_"):
+            q[nm].stderr = p[nm].stderr
+    full.predict(q.valuesdict())
+    return q
 
 
 def _skew_columns(rec: TwistRecord, idx: np.ndarray | None,

@@ -31,6 +31,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from . import generate as G
 from . import sensors as sn
@@ -39,9 +40,10 @@ from .cases import CASES, CORPUS_SEED
 SPEED_CHANNELS = ("eec1", "isobus", "edge")
 
 
-def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
-    """Draw, write, ingest and fit one recording; relative errors against the truth × gain."""
-    import ident
+def draw_table(index: int, seed: int, speed_noise: bool = True
+               ) -> tuple[pd.DataFrame, sn.SensorSetup, dict]:
+    """One draw of case ``index``'s sensor chain, written, ingested: the signal table, the
+    sensor set-up and the truth (:func:`.generate.truth_parameters`)."""
     from pipelines.recordings.ingest import ingest
 
     case, p, e, _, truth, _, rng = G.draw_truth(index)
@@ -56,9 +58,17 @@ def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
         shutil.copy(G.DBC, out)
         fname, _, _ = G.write_recording(index, truth, r, setup, out)
         table = ingest(out / fname, out / f"{fname}.signals.toml").table
-        res = ident.fit(table, model="auto" if auto else case.model)
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    return table, setup, tp
+
+
+def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
+    """Draw, write, ingest and fit one recording; relative errors against the truth × gain."""
+    import ident
+
+    table, setup, tp = draw_table(index, seed, speed_noise)
+    res = ident.fit(table, model="auto" if auto else CASES[index].model)
     row: dict = {"seed": seed, "model": res.model, "gain": setup.gain,
                  "reliable": res.reliable, "warnings": list(res.warnings)}
     for name in ("k", "c"):

@@ -397,3 +397,42 @@ def test_a_slip_plateau_beside_the_breakaway_peaks():
     row = run_seed(index, 4, speed_noise=True, auto=True)
     assert row["model"] == "slip", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+
+
+def test_the_prediction_follows_the_errors_in_variables_correction():
+    """Draw 1 of slip-02's sensor chain: the errors-in-variables step moved the linear
+    fit's k by +4 % (a twist error of 0.8 mrad) and left the twist offsets where least
+    squares put them, so the prediction's level was off by 4 % of the mean torque: fit
+    36 % against the least-squares residual's 81 %, and the fit was reported as failed.
+    The offsets now follow the corrected law."""
+    import ident
+    from ident.result import fit_percent
+
+    from .redraw import draw_table
+
+    index = [c.name for c in CASES].index("slip-02")
+    table, _, _ = draw_table(index, 1)
+    res = ident.fit(table, model="linear")
+    assert res.success, res.message
+    assert res.fit_percent["torque"] > 78.0, res.fit_percent
+    out = res.best_fit
+    assert fit_percent(out["torque"], out["model"]) > 78.0
+
+
+def test_an_overrun_that_never_opens_is_not_a_candidate():
+    """Draw 10 of slip-02's sensor chain: a sprag's memory that only ratchets takes up
+    the slips' one-sided twist jumps at no cost in parameters; "overrun" won the selection
+    with k −15 %, no disengaged sample and a torque offset of −440 ± 4.6e8 N·m. An overrun
+    clutch that never opens is now unidentifiable, and the slip model is selected."""
+    import ident
+
+    from .redraw import draw_table
+
+    index = [c.name for c in CASES].index("slip-02")
+    table, setup, tp = draw_table(index, 10)
+    res = ident.fit(table, model="overrun")
+    assert not res.success and "never opened" in res.message, res.message
+    auto = ident.fit(table)
+    assert auto.model == "slip", auto.model
+    k = auto.parameters["k"]
+    assert k.ci95 is not None and k.ci95[0] <= tp["k"] * setup.gain <= k.ci95[1]
