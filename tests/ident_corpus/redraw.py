@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shutil
 import statistics
 import sys
@@ -64,9 +65,17 @@ def draw_table(index: int, seed: int, speed_noise: bool = True
 
 
 def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
-    """Draw, write, ingest and fit one recording; relative errors against the truth × gain."""
+    """Draw, write, ingest and fit one recording; relative errors against the truth × gain.
+
+    ``PTOID_REDRAW_NEFF`` in the environment (``ar1`` or ``integrated``) sets the
+    selection's effective sample size (``ident.fit.SELECTION_NEFF``; a diagnostic)."""
+    import importlib
+
     import ident
 
+    neff = os.environ.get("PTOID_REDRAW_NEFF")
+    if neff:
+        importlib.import_module("ident.fit").SELECTION_NEFF = neff
     table, setup, tp = draw_table(index, seed, speed_noise)
     res = ident.fit(table, model="auto" if auto else CASES[index].model)
     row: dict = {"seed": seed, "model": res.model, "gain": setup.gain,
