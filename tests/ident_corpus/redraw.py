@@ -1,6 +1,7 @@
 """One corpus case's truth through its sensor chain drawn again: how a fit scatters.
 
-``python -m tests.ident_corpus.redraw CASE [--seeds 21] [--workers 2] [--no-speed-noise]``
+``python -m tests.ident_corpus.redraw CASE [--seeds 21] [--first 0] [--workers 2]
+[--no-speed-noise] [--auto]``
 
 The true motion of ``CASE`` is made exactly as :mod:`.generate` makes it; then the sensor
 set-up (:func:`.sensors.draw_setup`: gain, zero offsets, skew, noise levels, drops) and
@@ -94,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("case")
     ap.add_argument("--seeds", type=int, default=21, help="seeds 0 .. N-1 (default 21)")
+    ap.add_argument("--first", type=int, default=0, help="first seed (default 0)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-speed-noise", action="store_true")
     ap.add_argument("--auto", action="store_true", help="model selection instead of the "
@@ -105,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     index = names.index(a.case)
     with ProcessPoolExecutor(a.workers, mp_context=get_context("spawn")) as ex:
-        rows = list(ex.map(run_seed, [index] * a.seeds, range(a.seeds),
+        rows = list(ex.map(run_seed, [index] * a.seeds, range(a.first, a.first + a.seeds),
                            [not a.no_speed_noise] * a.seeds, [a.auto] * a.seeds))
     for r in rows:
         print(f"seed {r['seed']:3d} {r['model']:10s} k {100 * r['k']:+6.2f} ± "
