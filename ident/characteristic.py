@@ -86,7 +86,13 @@ from ident.estimator import EstimatorOutput
 from ident.laws import residual_kernel, slip_stick_law
 from ident.models import Candidate, candidate
 from ident.noise import correlation_time
-from ident.slip_segments import SlipSegmentation, breakaway_peaks, detect_slip, segment_offsets
+from ident.slip_segments import (
+    SlipSegmentation,
+    breakaway_peaks,
+    detect_slip,
+    plateau_level,
+    segment_offsets,
+)
 from ident.twist import NanPolicy, TwistRecord, TwistSource, reconstruct_twist
 
 #: smoothing widths of the annealing stages, as fractions of the twist scale
@@ -755,8 +761,6 @@ def _open_level(torque: np.ndarray, sigma: float) -> float:
     peak in the lower half of the torque (:func:`ident.slip_segments.plateau_level` on the
     mirrored torque), when it lies within :data:`OPEN_LEVEL_SHARE` of max|T| of zero; else
     0. A transducer zero offset b puts that level at b instead of 0."""
-    from ident.slip_segments import plateau_level
-
     top = float(np.max(torque))
     level = top - plateau_level(top - torque, sigma)
     span = float(np.max(np.abs(torque)))
@@ -1269,10 +1273,7 @@ def _relevel(full: _Problem, p: lmfit.Parameters, names: list[str],
     eiv = extra.get("errors_in_variables") or {}
     if not (nuisance and eiv.get("applied") and eiv.get("steps")) or full.cand.slip:
         return p
-    q, _, _ = _gauss_newton(full, p, nuisance, n_iter=2, covariance=False)
-    for nm in names:
-        if not nm.startswith("twist_"):
-            q[nm].stderr = p[nm].stderr
+    q, _, _ = _gauss_newton(full, p, nuisance, n_iter=2, covariance=False)  # keeps stderr
     full.predict(q.valuesdict())
     return q
 

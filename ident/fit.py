@@ -658,9 +658,10 @@ def select_model_eff(outs: Mapping[str, EstimatorOutput]) -> tuple[str, dict[str
     """
     rss = {m: float(o.residual @ o.residual) for m, o in outs.items()}
     ref = min(rss, key=lambda m: rss[m])
-    tau = correlation_time(outs[ref].residual) if SELECTION_NEFF == "integrated" else 0.0
-    if SELECTION_NEFF != "integrated":
-        r = outs[ref].residual
+    r = outs[ref].residual
+    if SELECTION_NEFF == "integrated":
+        tau = correlation_time(r)
+    else:
         rr = r - r.mean()
         rho = float(rr[1:] @ rr[:-1] / max(rr @ rr, 1e-300)) if rr.size > 2 else 0.0
         rho = float(np.clip(rho, 0.0, 0.999))

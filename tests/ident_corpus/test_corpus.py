@@ -141,6 +141,11 @@ ACHIEVED = {
 SLACK = 1
 
 
+def _index(name: str) -> int:
+    """Position of the corpus case ``name`` in :data:`CASES`."""
+    return [c.name for c in CASES].index(name)
+
+
 def test_every_fit_returns(evaluation):
     errors = evaluation["summary"]["errors"]
     assert not errors, "\n".join(f"{k}: {v}" for k, v in errors.items())
@@ -331,7 +336,7 @@ def test_a_large_twist_wander_is_taken_up():
     within 0.5 % (−0.12 % when written), inside its interval."""
     from .redraw import run_seed
 
-    index = [c.name for c in CASES].index("three-as-two-01")
+    index = _index("three-as-two-01")
     row = run_seed(index, 19, speed_noise=True, auto=False)
     assert row["model"] == "linear"
     assert abs(row["k"]) < 0.005, row
@@ -346,7 +351,7 @@ def test_an_overrun_under_a_positive_transducer_zero():
     open shaft's own level, the overrun clutch is found with k and c in tolerance."""
     from .redraw import run_seed
 
-    index = [c.name for c in CASES].index("overrun-02")
+    index = _index("overrun-02")
     row = run_seed(index, 2, speed_noise=True, auto=True)
     assert row["model"] == "overrun", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
@@ -362,7 +367,7 @@ def test_a_sprag_segment_that_starts_overrunning():
     covariance, the fit is reliable and its intervals cover k and c."""
     from .redraw import run_seed
 
-    index = [c.name for c in CASES].index("overrun-02")
+    index = _index("overrun-02")
     row = run_seed(index, 8, speed_noise=True, auto=True)
     assert row["model"] == "overrun", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
@@ -379,7 +384,7 @@ def test_a_linear_record_with_a_slow_twist_error_stays_linear():
     the linear model wins by 12."""
     from .redraw import run_seed
 
-    index = [c.name for c in CASES].index("linear-01")
+    index = _index("linear-01")
     row = run_seed(index, 6, speed_noise=True, auto=True)
     assert row["model"] == "linear", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
@@ -393,7 +398,7 @@ def test_a_slip_plateau_beside_the_breakaway_peaks():
     The plateau is now the most significant of the sharp peaks."""
     from .redraw import run_seed
 
-    index = [c.name for c in CASES].index("slip-03")
+    index = _index("slip-03")
     row = run_seed(index, 4, speed_noise=True, auto=True)
     assert row["model"] == "slip", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
@@ -410,7 +415,7 @@ def test_the_prediction_follows_the_errors_in_variables_correction():
 
     from .redraw import draw_table
 
-    index = [c.name for c in CASES].index("slip-02")
+    index = _index("slip-02")
     table, _, _ = draw_table(index, 1)
     res = ident.fit(table, model="linear")
     assert res.success, res.message
@@ -428,7 +433,7 @@ def test_an_overrun_that_never_opens_is_not_a_candidate():
 
     from .redraw import draw_table
 
-    index = [c.name for c in CASES].index("slip-02")
+    index = _index("slip-02")
     table, setup, tp = draw_table(index, 10)
     res = ident.fit(table, model="overrun")
     assert not res.success and "never opened" in res.message, res.message
