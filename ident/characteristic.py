@@ -68,6 +68,7 @@ says why, and the unidentifiable parameter's value set to NaN (``extra["unidenti
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time as _time
 from typing import Any
@@ -1081,6 +1082,34 @@ def _memory_anchor(prob: _Problem) -> np.ndarray | None:
     return np.where(last >= first, last, -1)
 
 
+#: the slip model's drift spline solved with its stuck-segment offsets profiled out
+#: (:func:`_free_columns`); ``False`` holds them while the spline moves (a diagnostic)
+SLIP_PROFILED_SPLINE = True
+
+
+def _free_columns(prob: _Problem, v: dict[str, float]) -> sp.csr_matrix | None:
+    """The columns of the nuisance offsets the slip model re-solves for any twist, for the
+    drift spline's steps and projections (``free`` of :func:`ident.drift.solve_correction`);
+    ``None`` for the other models.
+
+    The prediction re-solves each stuck segment's twist offset for the current twist
+    (:func:`ident.slip_segments.segment_offsets`), so a spline move reaches a stuck sample
+    less its segment's mean. With the offsets held instead, the spline and the offsets
+    take turns, and a long stuck segment's level settles only after many rounds: on
+    slip-02's redraws a ramp of ±2 mrad across an onset was left, and the slip fit's
+    residual came out above the linear shaft's. Column j: ``k/σ`` on the stuck samples
+    of segment j (the offset's own column), 0 elsewhere.
+    """
+    if not (prob.cand.slip and SLIP_PROFILED_SPLINE) or prob.slip is None:
+        return None
+    stuck = np.flatnonzero(prob.stuck)
+    if not stuck.size:
+        return None
+    return sp.csr_matrix((np.full(stuck.size, float(v["k"]) / prob.sigma),
+                          (stuck, prob.sseg[stuck])),
+                         shape=(prob.tq.size, prob.n_sseg))
+
+
 def _spline_design(prob: _Problem, spl: Any, v: dict[str, float]
                    ) -> tuple[sp.csr_matrix, tuple[np.ndarray, np.ndarray]]:
     """The drift spline's columns of the weighted residual's Jacobian (with the sign of
@@ -1139,7 +1168,7 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         v = p.valuesdict()
         r = full.residual(v)[:n]
         design, _ = _spline_design(full, spl, v)
-        a = solve_correction(design, r, spl.penalty)
+        a = solve_correction(design, r, spl.penalty, free=_free_columns(full, v))
         # a step of the spline is kept only if it lowers the cost (halving it up to three
         # times): the linearisation is poor where a contact or a clutch memory switches
         accepted = False
@@ -1168,19 +1197,21 @@ def _drift_rounds(full: _Problem, p: lmfit.Parameters, var_names: list[str], tau
         cache[("linear_spline", tau)] = coef.copy()
     if EIV_CORRECTION:
         design, _ = _spline_design(full, spl, p.valuesdict())
+        proj = functools.partial(project_out, free=_free_columns(full, p.valuesdict()))
         p = _eiv_correction(
             full, p, var_names,
-            lambda j, d=design: _project_rows(j, d, spl.penalty, project_out), extra)
+            lambda j, d=design, f=proj: _project_rows(j, d, spl.penalty, f), extra)
     # the covariance at the solution, with the spline's columns projected out
     design, gains = _spline_design(full, spl, p.valuesdict())
+    proj = functools.partial(project_out, free=_free_columns(full, p.valuesdict()))
     p, covar, gn = _gauss_newton(
         full, p, var_names, n_iter=0 if EIV_CORRECTION else 1,
-        project=lambda j, d=design: _project_rows(j, d, spl.penalty, project_out),
+        project=lambda j, d=design, f=proj: _project_rows(j, d, spl.penalty, f),
         keep_jacobian=bool(skew))
     jac = gn.pop("jacobian", None)
     if skew and covar is not None and jac is not None:
         covar = _add_skew_uncertainty(p, var_names, covar, jac[:n], gains, full.sigma, skew,
-                                      lambda r, d=design: project_out(r, d, spl.penalty),
+                                      lambda r, d=design, f=proj: f(r, d, spl.penalty),
                                       extra)
     # the spline's constant and linear parts are the offsets' and the drift's: those are
     # no longer separately determined (their values only place the spline)

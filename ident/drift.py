@@ -169,9 +169,27 @@ def _derivative_design(t: np.ndarray, knots: np.ndarray, m: int) -> sp.csr_matri
     return (b2 @ (t1 + t2)).tocsr()
 
 
+def _normal_lhs(design: sp.csr_matrix, penalty: sp.csr_matrix, smooth: float,
+                free: sp.csr_matrix | None) -> tuple[sp.csc_matrix, sp.csr_matrix]:
+    """``[D F]ᵀ[D F] + λ·blockdiag(P, 0) + ε·I`` (λ, ε relative to the mean diagonal of
+    ``DᵀD``) and ``[D F]``."""
+    m = design.shape[1]
+    a = (design.T @ design).tocsc()
+    scale = float(a.diagonal().mean()) if m else 1.0
+    scale = scale if scale > 0 else 1.0
+    full = design if free is None or free.shape[1] == 0 else \
+        sp.hstack([design, free], format="csr")
+    q = full.shape[1]
+    pen = penalty if q == m else sp.block_diag([penalty, sp.csr_matrix((q - m, q - m))])
+    lhs = (full.T @ full).tocsc() + smooth * scale * pen + 1e-9 * scale * sp.identity(
+        q, format="csc")
+    return lhs.tocsc(), full
+
+
 def solve_correction(design: sp.csr_matrix, residual: np.ndarray, penalty: sp.csr_matrix,
-                     smooth: float = SMOOTH_PENALTY) -> np.ndarray:
-    """Spline coefficients ``a`` minimising ``‖r − D·a‖² + λ·‖Δ²a‖² + ε‖a‖²``.
+                     smooth: float = SMOOTH_PENALTY, free: sp.csr_matrix | None = None
+                     ) -> np.ndarray:
+    """Spline coefficients ``a`` minimising ``‖r − D·a − F·b‖² + λ·‖Δ²a‖² + ε‖a‖²``.
 
     Parameters
     ----------
@@ -184,6 +202,10 @@ def solve_correction(design: sp.csr_matrix, residual: np.ndarray, penalty: sp.cs
         ``Δ²ᵀΔ²`` of the coefficients (m × m).
     smooth : float
         λ relative to the mean diagonal of ``DᵀD``.
+    free : sparse matrix, optional
+        Columns of nuisance parameters the model re-solves for any twist (a slip
+        clutch's stuck-segment offsets), n × q, solved jointly without penalty and not
+        returned: the spline step is then the one of the profiled problem.
 
     Returns
     -------
@@ -193,28 +215,25 @@ def solve_correction(design: sp.csr_matrix, residual: np.ndarray, penalty: sp.cs
     m = design.shape[1]
     if m == 0:
         return np.zeros(0)
-    a = (design.T @ design).tocsc()
-    scale = float(a.diagonal().mean()) if m else 1.0
-    scale = scale if scale > 0 else 1.0
-    lhs = a + smooth * scale * penalty + 1e-9 * scale * sp.identity(m, format="csc")
-    rhs = design.T @ residual
-    return np.asarray(spla.spsolve(lhs.tocsc(), rhs), dtype=float)
+    lhs, full = _normal_lhs(design, penalty, smooth, free)
+    rhs = full.T @ residual
+    return np.asarray(spla.spsolve(lhs, rhs), dtype=float)[:m]
 
 
 def project_out(jac: np.ndarray, design: sp.csr_matrix, penalty: sp.csr_matrix,
-                smooth: float = SMOOTH_PENALTY) -> np.ndarray:
+                smooth: float = SMOOTH_PENALTY, free: sp.csr_matrix | None = None
+                ) -> np.ndarray:
     """The parameter Jacobian with the spline's (penalised) column space removed.
 
     ``J_p − D·(DᵀD + λP)⁻¹·DᵀJ_p``: the linearised covariance of the parameters computed
     from it is the one of the joint fit with the spline coefficients free (the Frisch-Waugh-
-    Lovell theorem; exact without the penalty, which is small).
+    Lovell theorem; exact without the penalty, which is small). ``free``: columns removed
+    with the spline's, unpenalised (see :func:`solve_correction`).
     """
     m = design.shape[1]
     if m == 0 or jac.shape[1] == 0:
         return jac
-    a = (design.T @ design).tocsc()
-    scale = float(a.diagonal().mean()) or 1.0
-    lhs = (a + smooth * scale * penalty + 1e-9 * scale * sp.identity(m, format="csc")).tocsc()
+    lhs, full = _normal_lhs(design, penalty, smooth, free)
     lu = spla.splu(lhs)
-    coef = lu.solve(np.asarray(design.T @ jac))
-    return np.asarray(jac - design @ coef, order="F")
+    coef = lu.solve(np.asarray(full.T @ jac))
+    return np.asarray(jac - full @ coef, order="F")

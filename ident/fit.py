@@ -452,7 +452,7 @@ def _slip_detection_note(out: EstimatorOutput, best: str) -> list[str]:
             f"jump that tells a slip from a torque peak touching the plateau "
             f"({1e3 * jump:.3g} mrad), so some of the {n} slip events may be mistaken and "
             "the damping is less certain than its interval says (on the validation corpus "
-            "such records had c errors of 3-6 %, against under 2 % where the slips stood "
+            "such records had c errors of 2-5 %, against under 2 % where the slips stood "
             "out); a faster or cleaner machine-side speed (a toothed wheel) separates them"]
 
 

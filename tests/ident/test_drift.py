@@ -83,3 +83,53 @@ def test_project_out_leaves_the_orthogonal_complement():
     pj = project_out(jac, design, d.penalty, smooth=0.0)
     gram = np.asarray(design.T @ pj)
     assert np.max(np.abs(gram)) < 1e-6 * np.max(np.abs(np.asarray(design.T @ jac)))
+
+
+def _stuck_columns(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Stuck-segment labels of a slip record (0, 1, 2... between slips) and the stuck
+    mask (a slip of 20 samples before each new segment)."""
+    onsets = np.sort(rng.choice(np.arange(500, n - 500), size=6, replace=False))
+    seg = np.searchsorted(onsets, np.arange(n), side="right")
+    stuck = np.ones(n, bool)
+    for a in onsets:
+        stuck[a - 20:a] = False
+    return seg, stuck
+
+
+def test_solve_correction_with_free_columns_is_the_profiled_step():
+    """Free (unpenalised) columns F solved jointly: the spline step does to the residual
+    what the step of the design with F's column space profiled out, ``D_p = (I −
+    F(FᵀF)⁻¹Fᵀ)·D``, does, solved by dense numpy algebra (the slip model's stuck-segment
+    offsets, which the model re-solves after any step; a constant the spline and the
+    offsets share is placed by the small ridge, so the steps are compared as ``D_p·a``)."""
+    t = np.arange(0.0, 30.0, 1.0 / 200.0)
+    seg0 = np.zeros(t.size, dtype=np.int64)
+    d = DriftSpline(t, seg0, 2.0)
+    rng = np.random.default_rng(5)
+    sseg, stuck = _stuck_columns(t.size, rng)
+    k = 4000.0
+    gain = np.where(stuck, k, 0.0)
+    design = d.design(gain, np.where(stuck, 20.0, 0.0))
+    idx = np.flatnonzero(stuck)
+    import scipy.sparse as sp
+
+    free = sp.csr_matrix((np.full(idx.size, k), (idx, sseg[idx])),
+                         shape=(t.size, int(sseg.max()) + 1))
+    r = design @ rng.normal(size=d.n_coef) + free @ rng.normal(size=free.shape[1]) \
+        + rng.normal(size=t.size)
+    for smooth in (0.0, 1e-3):
+        got = solve_correction(design, r, d.penalty, smooth=smooth, free=free)
+        dd, ff = design.toarray(), free.toarray()
+        proj = np.eye(t.size) - ff @ np.linalg.pinv(ff)
+        dp = proj @ dd
+        scale = float(np.mean(np.sum(dd * dd, axis=0)))
+        lhs = dp.T @ dp + smooth * scale * d.penalty.toarray() + 1e-9 * scale * np.eye(d.n_coef)
+        want = np.linalg.solve(lhs, dp.T @ r)
+        top = np.max(np.abs(dp @ want))
+        np.testing.assert_allclose(dp @ got, dp @ want, rtol=0, atol=1e-6 * top)
+        # and it is not the step with F held (the case it mends)
+        held = solve_correction(design, r, d.penalty, smooth=smooth)
+        assert np.max(np.abs(dp @ held - dp @ want)) > 1e-2 * top
+    pj = project_out(rng.normal(size=(t.size, 2)), design, d.penalty, smooth=0.0, free=free)
+    for cols in (design, free):
+        assert np.max(np.abs(np.asarray(cols.T @ pj))) < 1e-6 * np.max(np.abs(cols.T @ r))

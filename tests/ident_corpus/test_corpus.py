@@ -130,7 +130,7 @@ def test_recording_ingests(corpus_dir, truths, name):
 # open until the tolerances hold; raise these as it improves.
 ACHIEVED = {
     "model_right": 36,            # of 36
-    "k": 33, "c": 35,             # within 1 % / 5 %, of the 36 right-model cases
+    "k": 33, "c": 36,             # within 1 % / 5 %, of the 36 right-model cases
     "backlash": 5, "freeplay": 4, "slip_torque": 4, "k1": 5,   # of 5, 4, 4, 5
     "I1": 36, "I2": 36,           # within 5 %, of 36
     "fn": 36,                     # within 1 %, of 36
@@ -176,7 +176,7 @@ def test_one_sided_slip_says_the_zero_is_not_separable(fits, truths):
 def test_slip_detection_note_where_the_twist_error_hides_the_slips(fits, truths):
     """The fit says when the twist's error exceeds the offset jump that confirms a slip
     (slip-02 and slip-04: 100 and 50 Hz ISOBUS speeds), and not where the slips stand out
-    (slip-01, slip-03: toothed wheel); the note's figures: c errors of 3-6 % where it is
+    (slip-01, slip-03: toothed wheel); the note's figures: c errors of 2-5 % where it is
     given, under 2 % where it is not (errors against the truth, as the README's table)."""
     noted = {n for n, f in fits.items()
              if any(x.startswith("slip detection:") for x in f.get("notes", []))}
@@ -184,7 +184,7 @@ def test_slip_detection_note_where_the_twist_error_hides_the_slips(fits, truths)
     for n in ("slip-01", "slip-02", "slip-03", "slip-04"):
         err = abs(fits[n]["parameters"]["c"]["value"] / truths[n]["parameters"]["c"] - 1)
         if n in noted:
-            assert 0.03 <= err <= 0.06, (n, err)
+            assert 0.02 <= err <= 0.05, (n, err)
         else:
             assert err < 0.02, (n, err)
 
@@ -441,3 +441,19 @@ def test_an_overrun_that_never_opens_is_not_a_candidate():
     assert auto.model == "slip", auto.model
     k = auto.parameters["k"]
     assert k.ci95 is not None and k.ci95[0] <= tp["k"] * setup.gain <= k.ci95[1]
+
+
+def test_the_slip_fits_spline_moves_with_its_stuck_offsets():
+    """Draw 3 of slip-02's sensor chain: the slip model re-solves each stuck stretch's
+    twist offset for the current twist, but its drift spline was solved with the offsets
+    held, so the two took turns and a long stretch's level was left off: ramps of ±2 mrad
+    across the onsets, a slip fit whose residual lay above the linear shaft's, and the
+    linear shaft selected (k −2.1 %). With the offsets profiled out of the spline's step
+    (``free`` of ``ident.drift.solve_correction``) the slip clutch is found."""
+    from .redraw import run_seed
+
+    index = _index("slip-02")
+    row = run_seed(index, 3, speed_noise=True, auto=True)
+    assert row["model"] == "slip", row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    assert row["k_covered"] and row["c_covered"], row
