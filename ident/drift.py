@@ -174,15 +174,15 @@ def _normal_lhs(design: sp.csr_matrix, penalty: sp.csr_matrix, smooth: float,
     """``[D F]ᵀ[D F] + λ·blockdiag(P, 0) + ε·I`` (λ, ε relative to the mean diagonal of
     ``DᵀD``) and ``[D F]``."""
     m = design.shape[1]
-    a = (design.T @ design).tocsc()
-    scale = float(a.diagonal().mean()) if m else 1.0
+    gram = (design.T @ design).tocsc()
+    scale = float(gram.diagonal().mean()) if m else 1.0
     scale = scale if scale > 0 else 1.0
-    full = design if free is None or free.shape[1] == 0 else \
-        sp.hstack([design, free], format="csr")
-    q = full.shape[1]
-    pen = penalty if q == m else sp.block_diag([penalty, sp.csr_matrix((q - m, q - m))])
-    lhs = (full.T @ full).tocsc() + smooth * scale * pen + 1e-9 * scale * sp.identity(
-        q, format="csc")
+    full, pen = design, penalty
+    if free is not None and free.shape[1]:
+        full = sp.hstack([design, free], format="csr")
+        gram = (full.T @ full).tocsc()
+        pen = sp.block_diag([penalty, sp.csr_matrix((free.shape[1],) * 2)])
+    lhs = gram + smooth * scale * pen + 1e-9 * scale * sp.identity(full.shape[1], format="csc")
     return lhs.tocsc(), full
 
 
