@@ -696,9 +696,25 @@ def _reasons(cands: list[dict[str, Any]], best: str, outs: Mapping[str, Estimato
                 c["why"] = (f"BIC lower by {-dbic:.3g}, within {BIC_TIE:g} of the simpler "
                             f"{best}: the extra element is not supported by the data")
             else:
-                c["why"] = f"BIC higher by {dbic:.3g} than {best}"
+                c["why"] = f"BIC higher by {dbic:.3g} than {best}" + _better_fit(
+                    outs.get(c["model"]), outs.get(best))
         else:
             c["why"] = "not compared"
+
+
+def _better_fit(o: EstimatorOutput | None, best: EstimatorOutput | None) -> str:
+    """For a candidate that lost on BIC: that it fits better all the same, when it does
+    (lower residual sum of squares; the extra parameters then cost more than they gain on
+    the record's effective sample size), else nothing."""
+    if o is None or best is None:
+        return ""
+    rss, rss_b = float(o.residual @ o.residual), float(best.residual @ best.residual)
+    if not (0.0 < rss < rss_b):
+        return ""
+    extra = o.n_free - best.n_free
+    what = "its extra parameter costs" if extra == 1 else f"its {extra} extra parameters cost"
+    return (f", though its residual sum of squares is {100 * (1 - rss / rss_b):.2g} % lower: "
+            f"{what} more than that on the record's effective sample size")
 
 
 def _attach_inertias(out: EstimatorOutput, inert: tuple[InertiaEstimate, InertiaEstimate],
