@@ -457,3 +457,24 @@ def test_the_slip_fits_spline_moves_with_its_stuck_offsets():
     assert row["model"] == "slip", row
     assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
     assert row["k_covered"] and row["c_covered"], row
+
+
+def test_a_slip_fit_that_loses_on_bic_says_it_fits_better():
+    """Draw 2 of slip-02's sensor chain (the README's example of the selection table): the
+    slip fit's residual is 14 % below the linear shaft's since its drift spline moves with
+    its stuck offsets, but its detection found 12 of the 23 slips, and the 13 extra
+    parameters lose by 14.7 on the effective sample size; the table says both."""
+    import ident
+
+    from .redraw import draw_table
+
+    table, _, _ = draw_table(_index("slip-02"), 2)
+    res = ident.fit(table)
+    assert res.model == "linear", res.model
+    why = next(c["why"] for c in res.candidates if c["model"] == "slip")
+    m = re.fullmatch(r"BIC higher by ([0-9.]+) than linear, though its residual sum of "
+                     r"squares is ([0-9.]+) % lower: its 13 extra parameters cost more than "
+                     r"that on the record's effective sample size", why)
+    assert m is not None, why
+    assert float(m.group(1)) == pytest.approx(14.7, abs=0.05), why   # as the README quotes
+    assert float(m.group(2)) == pytest.approx(14, abs=0.5), why
