@@ -174,14 +174,13 @@ def _normal_lhs(design: sp.csr_matrix, penalty: sp.csr_matrix, smooth: float,
     """``[D F]ᵀ[D F] + λ·blockdiag(P, 0) + ε·I`` (λ, ε relative to the mean diagonal of
     ``DᵀD``) and ``[D F]``."""
     m = design.shape[1]
-    gram = (design.T @ design).tocsc()
-    scale = float(gram.diagonal().mean()) if m else 1.0
-    scale = scale if scale > 0 else 1.0
     full, pen = design, penalty
     if free is not None and free.shape[1]:
         full = sp.hstack([design, free], format="csr")
-        gram = (full.T @ full).tocsc()
         pen = sp.block_diag([penalty, sp.csr_matrix((free.shape[1],) * 2)])
+    gram = (full.T @ full).tocsc()
+    scale = float(gram.diagonal()[:m].mean()) if m else 1.0
+    scale = scale if scale > 0 else 1.0
     lhs = gram + smooth * scale * pen + 1e-9 * scale * sp.identity(full.shape[1], format="csc")
     return lhs.tocsc(), full
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
 from ident.drift import DriftSpline, evaluate_spline, project_out, solve_correction
@@ -111,8 +112,6 @@ def test_solve_correction_with_free_columns_is_the_profiled_step():
     gain = np.where(stuck, k, 0.0)
     design = d.design(gain, np.where(stuck, 20.0, 0.0))
     idx = np.flatnonzero(stuck)
-    import scipy.sparse as sp
-
     free = sp.csr_matrix((np.full(idx.size, k), (idx, sseg[idx])),
                          shape=(t.size, int(sseg.max()) + 1))
     r = design @ rng.normal(size=d.n_coef) + free @ rng.normal(size=free.shape[1]) \

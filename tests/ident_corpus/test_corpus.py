@@ -146,6 +146,18 @@ def _index(name: str) -> int:
     return [c.name for c in CASES].index(name)
 
 
+def _auto_draw(name: str, seed: int, model: str) -> dict:
+    """Draw ``seed`` of case ``name``'s sensor chain (:func:`.redraw.run_seed`), fitted with
+    auto selection: asserts that ``model`` is selected with k within 1 % and c within 5 %
+    of the truth times the draw's gain, and returns the row for further checks."""
+    from .redraw import run_seed
+
+    row = run_seed(_index(name), seed, speed_noise=True, auto=True)
+    assert row["model"] == model, row
+    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    return row
+
+
 def test_every_fit_returns(evaluation):
     errors = evaluation["summary"]["errors"]
     assert not errors, "\n".join(f"{k}: {v}" for k, v in errors.items())
@@ -349,12 +361,7 @@ def test_an_overrun_under_a_positive_transducer_zero():
     stage found the open shaft by T > threshold against 0, never saw the 53 overruns, and
     auto selection chose an unreliable linear fit (k −8 %, c +38 %). Measured against the
     open shaft's own level, the overrun clutch is found with k and c in tolerance."""
-    from .redraw import run_seed
-
-    index = _index("overrun-02")
-    row = run_seed(index, 2, speed_noise=True, auto=True)
-    assert row["model"] == "overrun", row
-    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    row = _auto_draw("overrun-02", 2, "overrun")
     assert row["reliable"] and row["k_covered"], row
 
 
@@ -365,12 +372,7 @@ def test_a_sprag_segment_that_starts_overrunning():
     offset off to −1.8e5 rad, the covariance was singular, and k and c had no standard
     errors (fit flagged unreliable). Placed at the engagement edge and left out of the
     covariance, the fit is reliable and its intervals cover k and c."""
-    from .redraw import run_seed
-
-    index = _index("overrun-02")
-    row = run_seed(index, 8, speed_noise=True, auto=True)
-    assert row["model"] == "overrun", row
-    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    row = _auto_draw("overrun-02", 8, "overrun")
     assert row["reliable"] and row["k_covered"] and row["c_covered"], row
     assert not row["warnings"], row
 
@@ -382,12 +384,7 @@ def test_a_linear_record_with_a_slow_twist_error_stays_linear():
     effective sample size from the lag-1 autocorrelation (AR(1): 5.6 samples a degree of
     freedom); the residual's integrated autocorrelation time is 43 samples, and on that
     the linear model wins by 12."""
-    from .redraw import run_seed
-
-    index = _index("linear-01")
-    row = run_seed(index, 6, speed_noise=True, auto=True)
-    assert row["model"] == "linear", row
-    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    _auto_draw("linear-01", 6, "linear")
 
 
 def test_a_slip_plateau_beside_the_breakaway_peaks():
@@ -396,12 +393,7 @@ def test_a_slip_plateau_beside_the_breakaway_peaks():
     their density ratio (2.79) beat the slip plateau's (2.65) on a fifth of its samples;
     two "slips" at 675 N·m were found, the slip fit lost to linear (k −1.7 %, c +7.8 %).
     The plateau is now the most significant of the sharp peaks."""
-    from .redraw import run_seed
-
-    index = _index("slip-03")
-    row = run_seed(index, 4, speed_noise=True, auto=True)
-    assert row["model"] == "slip", row
-    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    _auto_draw("slip-03", 4, "slip")
 
 
 def test_the_prediction_follows_the_errors_in_variables_correction():
@@ -450,12 +442,7 @@ def test_the_slip_fits_spline_moves_with_its_stuck_offsets():
     across the onsets, a slip fit whose residual lay above the linear shaft's, and the
     linear shaft selected (k −2.1 %). With the offsets profiled out of the spline's step
     (``free`` of ``ident.drift.solve_correction``) the slip clutch is found."""
-    from .redraw import run_seed
-
-    index = _index("slip-02")
-    row = run_seed(index, 3, speed_noise=True, auto=True)
-    assert row["model"] == "slip", row
-    assert abs(row["k"]) < 0.01 and abs(row["c"]) < 0.05, row
+    row = _auto_draw("slip-02", 3, "slip")
     assert row["k_covered"] and row["c_covered"], row
 
 
