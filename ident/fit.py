@@ -425,9 +425,34 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
         _add_calibration(res, torque_calibration)
         notes.append(f"intervals of the torque-derived parameters include a torque "
                      f"calibration uncertainty of {100 * torque_calibration:g} % (standard)")
+    if MODELS[best].hardening:
+        res.operating_stiffness = _operating_stiffness(out, table, torque_calibration)
     res.notes = notes
     res.timing_s["total_s"] = time.perf_counter() - t0
     return res
+
+
+def _operating_stiffness(out: EstimatorOutput, table: pd.DataFrame, calibration: float
+                         ) -> dict[str, Any]:
+    """The hardening spring's tangent stiffness at the static twist of the record's mean
+    torque (:func:`ident.operating.operating_stiffness`), with its interval from the fit's
+    (k, k1) covariance and the torque calibration; empty where k or k1 is not usable."""
+    from ident.operating import operating_stiffness
+
+    p = out.params
+    if not ("k" in p and "k1" in p):
+        return {}
+    k, k1 = float(p["k"].value), float(p["k1"].value)
+    mean_t = float(np.nanmean(table["torque"].to_numpy(dtype=float)))
+    cov = None
+    names = list(out.var_names or [])
+    if out.covar is not None and "k" in names and "k1" in names:
+        ix = [names.index("k"), names.index("k1")]
+        cov = np.asarray(out.covar)[np.ix_(ix, ix)]
+    try:
+        return operating_stiffness(k, k1, mean_t, cov, calibration)
+    except ValueError:
+        return {}
 
 
 def _slip_detection_note(out: EstimatorOutput, best: str) -> list[str]:

@@ -160,6 +160,10 @@ class FitResult:
     damping_ratio_ci95: list[tuple[float, float] | None] = field(default_factory=list)
     #: what the fit did to the record on its own (gaps split, skew corrected, ...)
     notes: list[str] = field(default_factory=list)
+    #: hardening spring only: the tangent stiffness at the static twist of the mean torque
+    #: (:func:`ident.operating.operating_stiffness`: ``value``, ``stderr``, ``ci95`` N·m/rad,
+    #: ``twist_rad``, ``mean_torque_Nm``), which the transducer's zero does not move
+    operating_stiffness: dict[str, Any] = field(default_factory=dict)
     #: the fit on its own samples (characteristic estimator; empty otherwise): ``time`` s,
     #: measured ``torque`` and ``model`` torque N·m, and the ``twist`` (rad) and
     #: ``twist_rate`` (rad/s) the law saw — skew corrected, with the drift spline, the
@@ -345,6 +349,8 @@ class FitResult:
             ci = self.natural_frequency_ci95[0] if self.natural_frequency_ci95 else None
             fn = (f"<p>natural frequency {num(self.natural_frequencies[0])} Hz"
                   + (f", 95 %: [{num(ci[0])}, {num(ci[1])}]" if ci else "") + "</p>")
+        if self.operating_stiffness:
+            fn += f"<p>{escape(_operating_line(self.operating_stiffness).strip())}</p>"
         warn = "".join(f"<li>{escape(w)}</li>" for w in self.warnings)
         return (f"<div><b>ptoid fit: {escape(self.model)}</b> ({escape(self.estimator)}, "
                 f"{verdict}; fit {num(next(iter(self.fit_percent.values()), None))} %)"
@@ -388,6 +394,7 @@ class FitResult:
                                        for c in self.natural_frequency_ci95],
             "damping_ratio_ci95": [list(c) if c else None for c in self.damping_ratio_ci95],
             "notes": self.notes,
+            "operating_stiffness": self.operating_stiffness or None,
         })
 
     def report(self) -> str:
@@ -431,6 +438,8 @@ class FitResult:
         if "backlash" in self.parameters:
             lines.append(f"    total play 2·γ0     = {2 * self.parameters['backlash'].value:.6g} "
                          "rad")
+        if self.operating_stiffness:
+            lines.append(_operating_line(self.operating_stiffness))
         for name, st in (("disengaged", self.disengaged), ("slipping", self.slipping)):
             if st is not None:
                 lines.append(f"[[{name.capitalize()}]] {st.share:.1%} of the time, "
@@ -470,3 +479,13 @@ class FitResult:
                 why = c.get("why") or ("ok" if c["success"] else c.get("message", "failed"))
                 lines.append(f"    {c['model']:<17s} BIC {bic:>12s}  {why}")
         return "\n".join(lines)
+
+
+def _operating_line(op: dict[str, Any]) -> str:
+    """The report's line of the hardening spring's operating-point stiffness."""
+    v, se, ci = op["value"], op.get("stderr"), op.get("ci95")
+    unc = (f" +/- {se:.3g} ({100 * se / v:.2f}%) N·m/rad 95%: [{ci[0]:.6g}, {ci[1]:.6g}]"
+           if se is not None and ci is not None else " N·m/rad (stderr not estimated)")
+    return (f"    k at the operating twist = {v:.6g}{unc}  (tangent k + k1·|z| at z = "
+            f"{op['twist_rad']:.4g} rad, the static twist of the mean torque "
+            f"{op['mean_torque_Nm']:.4g} N·m; the transducer's zero does not move it)")

@@ -88,3 +88,28 @@ def test_torque_sign():
 def test_bad_torque_zero_is_refused(u):
     with pytest.raises(IdentificationError, match="torque_zero"):
         ident.fit(_table(0.0, seconds=2.0), model="linear", torque_zero=u)
+
+
+def test_the_operating_stiffness_is_what_the_zero_does_not_move():
+    """The tangent stiffness at the static twist of the mean torque (``ident.operating``):
+    k moves with the zero offset, k_op = √(k² + 2·k1·|T̄|) does not, and it is the true
+    law's tangent at the true mean torque."""
+    r0, r1 = _fit(0.0), _fit(10.0)
+    op0, op1 = r0.operating_stiffness, r1.operating_stiffness
+    assert abs(r1.parameters["k"].value / r0.parameters["k"].value - 1) > 0.02
+    assert op1["value"] == pytest.approx(op0["value"], rel=2e-4)
+    assert op1["mean_torque_Nm"] == pytest.approx(op0["mean_torque_Nm"] + 10.0, abs=1e-9)
+    # the truth: the spring law's tangent where it carries the record's mean torque. This
+    # record's drive speed is not a governed engine's (speed_in is 57 rad/s plus the twist
+    # rate), so the skew its drive-side equation suggests (+4 ms, which takes c to its
+    # bound) means nothing: the truth is checked on the fit without the skew search
+    mean_t = float(np.mean(_table(0.0)["torque"]))
+    z = (-K + math.sqrt(K * K + 2 * K1 * mean_t)) / K1
+    ns = ident.fit(_table(0.0), model="hardening", skew=False, operating_point=False)
+    assert ns.operating_stiffness["value"] == pytest.approx(K + K1 * z, rel=2e-4)
+    lo, hi = ns.operating_stiffness["ci95"]
+    assert lo < K + K1 * z < hi and hi - lo < 0.02 * (K + K1 * z)
+    # reported where a user reads it
+    assert "k at the operating twist" in r0.report()
+    assert r0.to_dict()["operating_stiffness"]["value"] == op0["value"]
+    assert ident.fit(_table(0.0, seconds=2.0), model="linear").operating_stiffness == {}

@@ -50,6 +50,8 @@ def draw_table(index: int, seed: int, speed_noise: bool = True
 
     case, p, e, _, truth, _, rng = G.draw_truth(index)
     tp = G.truth_parameters(case, p, e)
+    if case.model == "hardening":
+        tp["static_twist_rad"] = G.ref.static_twist_hardening(p["k"], e["k1"], e["T0"])
     r = rng if seed == 0 else np.random.default_rng([CORPUS_SEED, index, 777, seed])
     setup = sn.draw_setup(r, case.duration, case.gaps)
     if not speed_noise:
@@ -88,6 +90,14 @@ def run_seed(index: int, seed: int, speed_noise: bool, auto: bool) -> dict:
         row[f"{name}_se"] = (pe.stderr if pe.stderr is not None else math.nan) / true
         lo, hi = pe.ci95 if pe.ci95 is not None else (math.nan, math.nan)
         row[f"{name}_covered"] = bool(lo <= true <= hi)
+    op = res.operating_stiffness
+    if op and CASES[index].model == "hardening":
+        # the tangent stiffness at the static twist of the mean load (ident.operating)
+        true = (tp["k"] + tp["k1"] * abs(tp["static_twist_rad"])) * setup.gain
+        row["k_op"] = op["value"] / true - 1.0
+        row["k_op_se"] = (op["stderr"] if op["stderr"] is not None else math.nan) / true
+        lo, hi = op["ci95"] if op["ci95"] is not None else (math.nan, math.nan)
+        row["k_op_covered"] = bool(lo <= true <= hi)
     return row
 
 
@@ -114,7 +124,13 @@ def main(argv: list[str] | None = None) -> int:
               f"{100 * r['k_se']:.2f} %  c {100 * r['c']:+6.2f} ± {100 * r['c_se']:.2f} %  "
               f"gain {r['gain']:.4f}" + ("" if r["reliable"] else
                                          "  UNRELIABLE: " + "; ".join(r["warnings"])))
-    for name in ("k", "c"):
+    for r in rows:
+        if "k_op" in r:
+            print(f"seed {r['seed']:3d} k at the operating twist {100 * r['k_op']:+6.2f} ± "
+                  f"{100 * r['k_op_se']:.2f} %")
+    for name in ("k", "c", "k_op"):
+        if not all(name in r for r in rows):
+            continue
         v = [r[name] for r in rows]
         if len(v) < 2:
             break

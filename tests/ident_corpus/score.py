@@ -63,6 +63,9 @@ def fit_case(corpus: str, case_name: str) -> dict:
         "natural_frequency_ci95": [list(map(float, c)) if c else None
                                    for c in res.natural_frequency_ci95],
         "inertia_source": str(res.inertia_source),
+        "operating_stiffness": ({k: (list(map(float, v)) if k == "ci95" and v else v)
+                                 for k, v in res.operating_stiffness.items()}
+                                if res.operating_stiffness else None),
     })
     return out
 
@@ -97,6 +100,13 @@ def load_truths(corpus: str | os.PathLike[str]) -> dict[str, dict]:
         p = Path(corpus) / f"{c.name}.truth.json"
         out[c.name] = json.loads(p.read_text())
     return out
+
+
+def k_operating(truth: dict) -> float:
+    """A hardening record's true tangent stiffness at the static twist of its mean load,
+    k + k1·|y0|, N·m/rad (the physical value, without the gain error)."""
+    p = truth["parameters"]
+    return p["k"] + p["k1"] * abs(truth["activity"]["static_twist_rad"])
 
 
 def _rel(value: float | None, truth: float) -> float:
@@ -139,6 +149,18 @@ def evaluate(results: dict[str, dict], truths: dict[str, dict], tol: dict) -> di
         fns = r.get("natural_frequencies") or []
         errs["fn"] = _rel(fns[0] if fns else None, tr["natural_frequency_hz"])
         ok["fn"] = errs["fn"] <= tol["fn"]
+        if true_model == "hardening" and model_ok:
+            # the tangent stiffness at the operating point (ident.operating), which the
+            # transducer's zero does not move: not one of the issue's parameters, so it is
+            # scored beside them (its own check) and left out of the coverage count
+            op = r.get("operating_stiffness") or {}
+            t = k_operating(tr)
+            errs["k_op"] = _rel(op.get("value"), t)
+            ok["k_op"] = errs["k_op"] <= tol["k"]
+            ci = op.get("ci95")
+            cover_op = bool(ci) and ci[0] <= t <= ci[1]
+        else:
+            cover_op = None
         if tr.get("pitch") is not None and model_ok:
             # the overrun clutch's kind: a sprag (p = 0) or the paper's memory (p = ∞)
             fp = (par.get("pitch") or {}).get("value")
@@ -149,6 +171,7 @@ def evaluate(results: dict[str, dict], truths: dict[str, dict], tol: dict) -> di
             "fitted_model": fitted, "model_ok": model_ok, "errors": errs, "ok": ok,
             "covered": cover, "reliable": r.get("reliable"), "error": r.get("error"),
             "warnings": r.get("warnings", []), "fit_s": r.get("fit_s"),
+            "k_op_covered": cover_op,
         })
     from scipy.stats import binom
 
@@ -167,7 +190,10 @@ def evaluate(results: dict[str, dict], truths: dict[str, dict], tol: dict) -> di
         "coverage_binom_min": int(binom.ppf(0.01, n_par, 0.95)) if n_par else 0,
         "worst_k": worst("k", True), "worst_c": worst("c", True),
         "worst_I1": worst("I1", False), "worst_I2": worst("I2", False),
-        "worst_fn": worst("fn", False),
+        "worst_fn": worst("fn", False), "worst_k_op": worst("k_op", True),
+        "k_op_ok": sum(bool(r["ok"].get("k_op")) for r in rows),
+        "k_op_n": sum("k_op" in r["ok"] for r in rows),
+        "k_op_covered": sum(bool(r["k_op_covered"]) for r in rows),
         "unreliable_in_model": [r["case"] for r in rows
                                 if r["in_model"] and r["reliable"] is not True],
         "failed_checks": sum(1 for r in rows for v in r["ok"].values() if not v),
@@ -224,6 +250,10 @@ def table(ev: dict, tol: dict, model_share: float = 0.95) -> str:
               f"worst errors: k {_pct(s['worst_k']).strip()} %, c {_pct(s['worst_c']).strip()} "
               f"% (model right), I1 {_pct(s['worst_I1']).strip()} %, I2 "
               f"{_pct(s['worst_I2']).strip()} %, fn {_pct(s['worst_fn']).strip()} % (all)",
+              f"hardening k at the operating twist (k + k1·|y0|) within "
+              f"{100 * tol['k']:g} %: {s['k_op_ok']}/{s['k_op_n']} (worst "
+              f"{_pct(s['worst_k_op']).strip()} %), intervals cover "
+              f"{s['k_op_covered']}/{s['k_op_n']}",
               f"failed checks: {s['failed_checks']}; unreliable in-model cases: "
               f"{len(s['unreliable_in_model'])}; fit/ingest errors: {len(s['errors'])}",
               f"fit time: total {s['fit_s_total']:.0f} s, longest {s['fit_s_max']:.1f} s"]

@@ -137,6 +137,7 @@ ACHIEVED = {
     "pitch": 10,                  # sprag or memory right, of the 10 right-model overrun cases
     "coverage": 155,              # of 162 nominal 95 % intervals (the issue: ≥ 147)
     "reliable": 32,               # of the 32 in-model cases
+    "k_op": 5,                    # hardening k at the operating twist within 1 %, of 5
 }
 SLACK = 1
 
@@ -230,6 +231,39 @@ def test_hardening_k_carries_the_transducer_zero(fits, truths):
     for n in truths:
         if fits[n].get("model") != "hardening":
             assert not any(ZERO_NOTE.search(x) for x in fits[n].get("notes", [])), n
+
+
+def test_hardening_operating_stiffness(evaluation):
+    """What the hardening records do determine: the tangent stiffness at the static twist
+    of the mean torque (ident.operating), within 1 % of the truth's k + k1·|y0| in every
+    right-model case, and its interval covers it."""
+    rows = [r for r in evaluation["rows"] if "k_op" in r["ok"]]
+    assert len(rows) >= ACHIEVED["k_op"] - SLACK
+    bad = {r["case"]: r["errors"]["k_op"] for r in rows if not r["ok"]["k_op"]}
+    assert len(rows) - len(bad) >= ACHIEVED["k_op"] - SLACK, bad
+    assert all(r["k_op_covered"] for r in rows), [r["case"] for r in rows]
+
+
+def test_a_zero_offset_moves_k_but_not_the_operating_stiffness(corpus_dir, fits, truths):
+    """hardening-03 with the generator's torque zero offset taken out of its torque: k
+    moves by the stated sensitivity (−2.8 % → within 1 %), the operating stiffness by
+    less than a tenth of its standard error."""
+    import ident
+    from pipelines.recordings.ingest import ingest
+
+    name = "hardening-03"
+    case = next(c for c in CASES if c.name == name)
+    f = Path(corpus_dir) / f"{name}.{case.fmt}"
+    table = ingest(f, Path(f"{f}.signals.toml")).table
+    b = truths[name]["sensors"]["torque_offsets_Nm"]["shaft"]
+    table["torque"] -= b
+    res = ident.fit(table, model="hardening")
+    k0, op0 = fits[name]["parameters"]["k"]["value"], fits[name]["operating_stiffness"]
+    k_true = truths[name]["parameters"]["k"]
+    assert abs(k0 / k_true - 1) > 0.02 and abs(res.parameters["k"].value / k_true - 1) < 0.01
+    op = res.operating_stiffness
+    assert abs(op["value"] - op0["value"]) < 0.1 * op0["stderr"], (op, op0)
+    assert op["mean_torque_Nm"] == pytest.approx(op0["mean_torque_Nm"] - b, abs=1e-6)
 
 
 def test_forced_hardening_escapes_the_soft_minimum(corpus_dir, fits):
@@ -331,6 +365,7 @@ def test_readme_states_the_achieved_counts():
         "model natural frequency within 1 %": ["fn"],
         "95 % intervals covering the truth": ["coverage"],
         "in-model fits reported reliable": ["reliable"],
+        "hardening: k at the operating twist within 1 % (its intervals cover)": ["k_op"],
     }
     assert len(IN_MODEL) == ACHIEVED["reliable"]   # test_reliable holds for every one of them
     for label, keys in rows.items():

@@ -509,6 +509,16 @@ def _html(res: ReportResult, figs: list[tuple[str, str, bytes]], cfg: DrivelineC
             body += (f"<p class=\"meta\">Total play 2·γ0 = {H.number(2 * g0.value)} rad"
                      + (f" {H.interval(2 * g0.ci95[0], 2 * g0.ci95[1])}" if g0.ci95 else "")
                      + ".</p>")
+        op = f.operating_stiffness
+        if op:
+            ci = op.get("ci95")
+            body += (f"<p class=\"meta\">Stiffness at the operating twist k + k1·|z| = "
+                     f"{H.number(op['value'])} N·m/rad"
+                     + (f" {H.interval(ci[0], ci[1])}" if ci else "")
+                     + f" at z = {H.number(op['twist_rad'])} rad, the static twist of the "
+                     f"mean torque {H.number(op['mean_torque_Nm'])} N·m: what the record "
+                     "determines (the torque transducer's zero does not move it; k, the "
+                     "stiffness at zero twist, it does).</p>")
         if twist:
             body += ("<h3>Twist reconstruction (nuisance parameters)</h3>"
                      f"<p class=\"meta\">{H.esc(R.TWIST_EXPLAINED)}</p>" + _param_table(twist))
