@@ -24,7 +24,7 @@ from ident._threads import threadpool_limits
 from ident.drift import DEFAULT_TAU
 from ident.errors import IdentificationError
 from ident.estimator import EstimatorOutput
-from ident.inertia import InertiaEstimate, align_speeds, estimate_inertias
+from ident.inertia import MIN_R2, InertiaEstimate, align_speeds, estimate_inertias
 from ident.models import MODELS, Candidate, candidate
 from ident.noise import correlation_time
 from ident.result import (
@@ -272,6 +272,16 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             inert = estimate_inertias(table, rate, skew=skew)
         shifts = {}
         for ch, est in (("speed_in", inert[0]), ("speed_out", inert[1])):
+            if not est.r2 >= MIN_R2:
+                # the equation the skew was searched with does not hold: its best shift
+                # means nothing, and the channel is left as logged
+                if skew and np.isfinite(est.r2):
+                    notes.append(
+                        f"skew of {ch} not estimated: its side's equation of motion explains "
+                        f"only {100 * est.r2:.0f} % of the speed (R² below {MIN_R2:g}); the "
+                        "channel is used as logged and the intervals assume it is aligned "
+                        "with the torque")
+                continue
             d, se = est.skew_s, est.skew_stderr_s
             if skew and np.isfinite(d) and abs(d) > SKEW_MIN_S and (
                     not np.isfinite(se) or abs(d) > SKEW_SIGNIFICANCE * se):
@@ -292,8 +302,10 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                                   f"found {drift_tau!r}")
     t_inertia = time.perf_counter() - t_in
     # the alignment's uncertainty (estimated or not, a residual skew reads as damping)
-    skew_se = ((inert[0].skew_stderr_s, inert[1].skew_stderr_s)
-               if inert is not None and skew else None)
+    skew_se: tuple[float, float] | None = None
+    if inert is not None and skew:
+        se_in, se_out = (e.skew_stderr_s if e.r2 >= MIN_R2 else np.nan for e in inert)
+        skew_se = (float(se_in), float(se_out))
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"
     outs: dict[str, EstimatorOutput] = {}

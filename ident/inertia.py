@@ -41,6 +41,12 @@ WINDOW_S = 4.0
 MIN_WINDOW_S = 0.5
 #: largest skew searched, s
 MAX_SKEW_S = 0.025
+#: least share of the detrended speed's variance the equation of motion must explain before
+#: its inertia and its channel skew are used: on the validation corpus R² ≥ 0.99 on both
+#: sides of every record; a drive that is not the governed engine the drive-side equation
+#: assumes gave R² = 0.40 and a skew of +4 ms (7 of its standard errors) that took the
+#: damping to its bound (tests/ident/test_inertia.py)
+MIN_R2 = 0.9
 #: grid step of the skew search, s
 SKEW_STEP_S = 0.00025
 #: samples used by the regressions (evenly spaced: the integrals are smooth)
@@ -326,7 +332,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
                 extra["skew_share_of_se"] = float(abs(db) * d_se / math.sqrt(var_b))
         se = math.sqrt(var_b) / b0**2
         est = InertiaEstimate(side, inertia, se, d_est, d_se, r2, extra)
-        if se > inertia:
+        if se > inertia or not r2 >= MIN_R2:
             est.why = _why_not(side, b0, r2)
         out.append(est)
     return out[0], out[1]

@@ -99,17 +99,30 @@ def test_the_operating_stiffness_is_what_the_zero_does_not_move():
     assert abs(r1.parameters["k"].value / r0.parameters["k"].value - 1) > 0.02
     assert op1["value"] == pytest.approx(op0["value"], rel=2e-4)
     assert op1["mean_torque_Nm"] == pytest.approx(op0["mean_torque_Nm"] + 10.0, abs=1e-9)
-    # the truth: the spring law's tangent where it carries the record's mean torque. This
-    # record's drive speed is not a governed engine's (speed_in is 57 rad/s plus the twist
-    # rate), so the skew its drive-side equation suggests (+4 ms, which takes c to its
-    # bound) means nothing: the truth is checked on the fit without the skew search
+    # the truth: the spring law's tangent where it carries the record's mean torque
     mean_t = float(np.mean(_table(0.0)["torque"]))
     z = (-K + math.sqrt(K * K + 2 * K1 * mean_t)) / K1
-    ns = ident.fit(_table(0.0), model="hardening", skew=False, operating_point=False)
-    assert ns.operating_stiffness["value"] == pytest.approx(K + K1 * z, rel=2e-4)
-    lo, hi = ns.operating_stiffness["ci95"]
+    assert op0["value"] == pytest.approx(K + K1 * z, rel=2e-4)
+    lo, hi = op0["ci95"]
     assert lo < K + K1 * z < hi and hi - lo < 0.02 * (K + K1 * z)
     # reported where a user reads it
     assert "k at the operating twist" in r0.report()
     assert r0.to_dict()["operating_stiffness"]["value"] == op0["value"]
     assert ident.fit(_table(0.0, seconds=2.0), model="linear").operating_stiffness == {}
+
+
+def test_a_drive_the_equation_does_not_describe_gives_no_skew():
+    """This record's drive speed is not a governed engine's (speed_in is 57 rad/s plus the
+    twist rate): the drive-side equation explains 40 % of it, and the +4 ms skew it would
+    suggest (7 of its standard errors) took c from 40 to its bound 0 before
+    ``inertia.MIN_R2``. Now neither its inertia nor its skew is used, and the fit says so."""
+    from ident.inertia import MIN_R2, estimate_inertias
+
+    i1, _ = estimate_inertias(_table(0.0), 1000.0)
+    assert i1.r2 < MIN_R2 and abs(i1.skew_s) > 5 * i1.skew_stderr_s
+    assert "does not follow the shaft torque" in i1.why
+    res = _fit(0.0)
+    assert any(n.startswith("skew of speed_in not estimated") for n in res.notes)
+    assert not any(n.startswith("skew corrected") for n in res.notes)
+    assert res.parameters["c"].value == pytest.approx(C, rel=0.01)
+    assert res.reliable, res.warnings
