@@ -45,7 +45,7 @@ MAX_SKEW_S = 0.025
 #: its inertia and its channel skew are used: on the validation corpus R² ≥ 0.99 on both
 #: sides of every record; a drive that is not the governed engine the drive-side equation
 #: assumes gave R² = 0.40 and a skew of +4 ms (7 of its standard errors) that took the
-#: damping to its bound (tests/ident/test_inertia.py)
+#: damping to its bound (tests/ident/test_torque_zero.py)
 MIN_R2 = 0.9
 #: grid step of the skew search, s
 SKEW_STEP_S = 0.00025
