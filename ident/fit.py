@@ -265,6 +265,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     rate = validate_signal_table(table, required=("torque",), source="fit")
     notes: list[str] = []
     inert: tuple[InertiaEstimate, InertiaEstimate] | None = None
+    logged = table  # the speeds as logged (aligned), for the data-based estimates
     with_speeds = {"speed_in", "speed_out"} <= set(table.columns)
     t_in = time.perf_counter()
     if estimator != "dynamic" and with_speeds:
@@ -291,6 +292,18 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             notes.append("skew corrected: " + ", ".join(
                 f"{ch} {1e3 * d:+.2f} ms" for ch, d in shifts.items())
                 + " (positive: the speed arrived late against the torque)")
+        logged = table
+        if SPEED_COMPLETION:
+            from ident.fusion import complete_speeds
+
+            table, comp = complete_speeds(table, rate, inert)
+            used = [c for c in comp if c.applied]
+            if used:
+                notes.append(
+                    "speeds blended with their sides' equations of motion (the fitted "
+                    "inertias and the measured torques) above the frequency where the "
+                    "equation's error falls below the channel's: " + ", ".join(
+                        f"{c.channel} above {c.crossover_hz:.3g} Hz" for c in used))
     if drift_tau == "auto":
         psd0 = (sum(e.extra.get("noise_psd0", np.nan) for e in inert)
                 if inert is not None else np.nan)
@@ -404,7 +417,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             and "load_torque" in table.columns and driveline is None:
         out = _add_inertias(table, out, best, params, method)
     t_fit = time.perf_counter()
-    res = _result(table, out, best, driveline, cands if model == "auto" else [],
+    res = _result(logged, out, best, driveline, cands if model == "auto" else [],
                   operating_point, {"inertia_s": t_inertia, "select_s": t_sel - t0,
                                     "fit_s": t_fit - t0})
     res.trimmed_samples = trimmed
@@ -488,9 +501,8 @@ def _slip_detection_note(out: EstimatorOutput, best: str) -> list[str]:
     return [f"slip detection: the twist's error ({1e3 * se:.3g} mrad rms) exceeds the offset "
             f"jump that tells a slip from a torque peak touching the plateau "
             f"({1e3 * jump:.3g} mrad), so some of the {n} slip events may be mistaken and "
-            "the damping is less certain than its interval says (on the validation corpus "
-            "such records had c errors of 2-5 %, against under 2 % where the slips stood "
-            "out); a faster or cleaner machine-side speed (a toothed wheel) separates them"]
+            "the damping is less certain than its interval says; a faster or cleaner "
+            "machine-side speed (a toothed wheel) separates them"]
 
 
 def torque_sign(torque: np.ndarray) -> int:
@@ -556,6 +568,10 @@ def _widen(pe: ParameterEstimate | None, extra: float) -> None:
     pe.stderr = se
     pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
 
+
+#: blend the speed channels with their sides' equations of motion (:mod:`ident.fusion`)
+#: before the twist is integrated; False: the channels as logged
+SPEED_COMPLETION = True
 
 #: knot spacings tried by ``drift_tau="auto"``, s (longest first)
 TAU_CHOICES = (8.0, 4.0, 2.0, 1.0, 0.5)
