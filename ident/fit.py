@@ -171,7 +171,7 @@ def _evaluation_limit(o: EstimatorOutput) -> bool:
 def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "auto",
         driveline: Driveline | None = None, params: lmfit.Parameters | None = None,
         method: str = "least_squares", operating_point: bool = True,
-        nan_policy: NanPolicy = "split", skew: bool = True,
+        nan_policy: NanPolicy = "split", skew: bool = True, blend_speeds: bool = True,
         drift_tau: float | str | None = "auto", threads: int = 2,
         torque_calibration: float = TORQUE_CALIBRATION,
         torque_zero: float = 0.0) -> FitResult:
@@ -205,6 +205,10 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     skew : bool
         Estimate each speed channel's delay against the torque from the equations of motion
         and shift it into line (:mod:`ident.inertia`); a skew looks like damping otherwise.
+    blend_speeds : bool
+        Blend each speed channel with its side's equation of motion above the frequency
+        where the equation's error falls below the channel's (:mod:`ident.fusion`), before
+        the twist is integrated; ``False``: the channels as logged.
     drift_tau : "auto", float or None
         Knot spacing of the twist-offset spline, s (:mod:`ident.drift`); ``"auto"``
         (default): the longest of 8, 4, 2, 1, 0.5 s for which the wander of the integrated
@@ -293,7 +297,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
                 f"{ch} {1e3 * d:+.2f} ms" for ch, d in shifts.items())
                 + " (positive: the speed arrived late against the torque)")
         logged = table
-        if SPEED_COMPLETION:
+        if blend_speeds:
             from ident.fusion import complete_speeds
 
             table, comp = complete_speeds(table, rate, inert)
@@ -568,10 +572,6 @@ def _widen(pe: ParameterEstimate | None, extra: float) -> None:
     pe.stderr = se
     pe.ci95 = (pe.value - Z95 * se, pe.value + Z95 * se)
 
-
-#: blend the speed channels with their sides' equations of motion (:mod:`ident.fusion`)
-#: before the twist is integrated; False: the channels as logged
-SPEED_COMPLETION = True
 
 #: knot spacings tried by ``drift_tau="auto"``, s (longest first)
 TAU_CHOICES = (8.0, 4.0, 2.0, 1.0, 0.5)

@@ -53,6 +53,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-skew", action="store_true",
                    help="do not estimate and correct the delay of the speed channels "
                    "against the torque")
+    p.add_argument("--no-blend", action="store_true",
+                   help="use the speed channels as logged, without blending them with their "
+                   "sides' equations of motion above the crossover where the equation is "
+                   "the more accurate")
     p.add_argument("--drift-knots", default="auto", metavar="SECONDS",
                    help="knot spacing of the twist-drift spline, s (default auto: from the "
                    "speed sensors' error level; 0: offset and linear drift only)")
@@ -153,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
                  fatigue=False, raise_fit_errors=True, estimator=args.estimator,
                  params=_overrides(args.fix, args.bound), method=args.method,
                  operating_point=not args.no_operating_point, nan_policy=args.nan,
-                 skew=not args.no_skew, drift_tau=tau,
+                 skew=not args.no_skew, blend_speeds=not args.no_blend, drift_tau=tau,
                  torque_zero=_zero(args.torque_zero), **calibration)
     res = an.fit
     assert res is not None

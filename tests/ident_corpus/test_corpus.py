@@ -505,3 +505,23 @@ def test_a_slip_fit_that_loses_on_bic_says_it_fits_better():
     assert m is not None, why
     assert float(m.group(1)) == pytest.approx(36.3, abs=0.05), why   # as the README quotes
     assert float(m.group(2)) == pytest.approx(23, abs=0.5), why
+
+
+def test_blend_speeds_false_uses_the_channels_as_logged(corpus_dir, fits, truths):
+    """``blend_speeds=False`` (``ptoid fit --no-blend``) integrates the twist from the speed
+    channels as logged: on three-as-two-01 that is the fit before ident.fusion (k −1.77 %,
+    outside its interval); the default blends both channels and says so (k −1.22 %)."""
+    import ident
+    from pipelines.recordings.ingest import ingest
+
+    name = "three-as-two-01"
+    case = next(c for c in CASES if c.name == name)
+    f = Path(corpus_dir) / f"{name}.{case.fmt}"
+    res = ident.fit(ingest(f, Path(f"{f}.signals.toml")).table, blend_speeds=False)
+    k_true = truths[name]["parameters"]["k"]
+    assert res.parameters["k"].value / k_true - 1 == pytest.approx(-0.0177, abs=5e-4)
+    assert not any(n.startswith("speeds blended") for n in res.notes)
+    blended = [n for n in fits[name]["notes"] if n.startswith("speeds blended")]
+    assert len(blended) == 1 and "speed_in above" in blended[0] and "speed_out" in blended[0]
+    assert fits[name]["parameters"]["k"]["value"] / k_true - 1 == pytest.approx(-0.0122,
+                                                                                abs=5e-4)
