@@ -277,7 +277,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             inert = estimate_inertias(table, rate, skew=skew)
         shifts = {}
         for ch, est in (("speed_in", inert[0]), ("speed_out", inert[1])):
-            if not est.r2 >= MIN_R2:
+            if not est.equation_holds:
                 # the equation the skew was searched with does not hold: its best shift
                 # means nothing, and the channel is left as logged
                 if skew and np.isfinite(est.r2):
@@ -321,7 +321,7 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     # the alignment's uncertainty (estimated or not, a residual skew reads as damping)
     skew_se: tuple[float, float] | None = None
     if inert is not None and skew:
-        se_in, se_out = (e.skew_stderr_s if e.r2 >= MIN_R2 else np.nan for e in inert)
+        se_in, se_out = (e.skew_stderr_s if e.equation_holds else np.nan for e in inert)
         skew_se = (float(se_in), float(se_out))
     models = list(MODELS) if model == "auto" else [model]
     first = "dynamic" if estimator == "dynamic" else "characteristic"

@@ -29,8 +29,8 @@ import pandas as pd
 from scipy.optimize import nnls
 from scipy.signal import butter, sosfiltfilt, welch
 
-from ident.inertia import MIN_R2, InertiaEstimate
-from ident.twist import true_runs
+from ident.inertia import InertiaEstimate, side_force
+from ident.twist import integrate_trapezoid, true_runs
 
 #: band on which the difference spectrum ``A + B/f²`` is fitted, Hz
 BAND_HZ = (0.3, 20.0)
@@ -53,18 +53,15 @@ class Completion:
 
 def _prediction(table: pd.DataFrame, est: InertiaEstimate, ch: str) -> np.ndarray | None:
     """The side's equation-of-motion acceleration, rad/s² (None where it has no force)."""
-    tq = table["torque"].to_numpy(dtype=float)
-    w = table[ch].to_numpy(dtype=float)
-    if est.name == "I1":
-        if "drive_torque" in table.columns:
-            force = table["drive_torque"].to_numpy(dtype=float) - tq
-        else:
-            g = float(est.extra.get("governor_gain", 0.0))
-            force = -tq - (g * (w - np.nanmean(w)) if np.isfinite(g) else 0.0)
-    else:
-        if "load_torque" not in table.columns:
-            return None
-        force = tq - table["load_torque"].to_numpy(dtype=float)
+    if est.name == "I2" and "load_torque" not in table.columns:
+        return None
+    force = side_force(table, est.name)
+    if est.name == "I1" and "drive_torque" not in table.columns:
+        # the governed engine: T_e = T0 − g·(ω − ω̄), its constant taken out with the mean
+        w = table[ch].to_numpy(dtype=float)
+        g = float(est.extra.get("governor_gain", 0.0))
+        if np.isfinite(g):
+            force = force - g * (w - np.nanmean(w))
     return force / est.value
 
 
@@ -125,7 +122,7 @@ def complete_speeds(table: pd.DataFrame, rate: float,
     out.attrs = dict(table.attrs)
     done: list[Completion] = []
     for est, ch in zip(inertias, ("speed_in", "speed_out"), strict=True):
-        if ch not in table.columns or not (est.ok and not est.why and est.r2 >= MIN_R2):
+        if ch not in table.columns or not (est.ok and not est.why and est.equation_holds):
             continue
         acc = _prediction(table, est, ch)
         if acc is None:
@@ -134,8 +131,7 @@ def complete_speeds(table: pd.DataFrame, rate: float,
         runs = true_runs(np.isfinite(w) & np.isfinite(acc))
         preds, diffs = [], []
         for a, b in runs:
-            aa = acc[a:b] - acc[a:b].mean()
-            m = np.concatenate(([0.0], np.cumsum(0.5 * (aa[1:] + aa[:-1]) / rate)))
+            m = integrate_trapezoid(acc[a:b] - acc[a:b].mean(), 1.0 / rate)
             preds.append(m)
             diffs.append(w[a:b] - m)
         fc = _crossover(diffs, rate)

@@ -73,6 +73,12 @@ class InertiaEstimate:
     why: str = ""
 
     @property
+    def equation_holds(self) -> bool:
+        """The side's equation of motion explains at least :data:`MIN_R2` of its speed, so
+        its skew (and its prediction of the speed, :mod:`ident.fusion`) can be used."""
+        return bool(self.r2 >= MIN_R2)
+
+    @property
     def ok(self) -> bool:
         """A finite, positive estimate with a finite standard error."""
         return bool(np.isfinite(self.value) and self.value > 0 and np.isfinite(self.stderr))
@@ -227,7 +233,6 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
     t = table["time"].to_numpy(dtype=float)
     dt = 1.0 / rate
     w = max(int(round(WINDOW_S * rate)), 16)
-    tq = table["torque"].to_numpy(dtype=float)
     out = []
     for side in ("I1", "I2"):
         speed = "speed_in" if side == "I1" else "speed_out"
@@ -260,12 +265,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
                 "a gap in " + ", ".join(need))))
             continue
         om = table[speed].to_numpy(dtype=float)
-        if side == "I2":
-            force = tq - table["load_torque"].to_numpy(dtype=float)
-        elif drive:
-            force = table["drive_torque"].to_numpy(dtype=float) - tq
-        else:
-            force = -tq
+        force = side_force(table, side)
         integ = np.zeros(t.size)
         theta = np.zeros(t.size)
         for a, b in runs:
@@ -332,7 +332,7 @@ def estimate_inertias(table: pd.DataFrame, rate: float, *, skew: bool = True
                 extra["skew_share_of_se"] = float(abs(db) * d_se / math.sqrt(var_b))
         se = math.sqrt(var_b) / b0**2
         est = InertiaEstimate(side, inertia, se, d_est, d_se, r2, extra)
-        if se > inertia or not r2 >= MIN_R2:
+        if se > inertia or not est.equation_holds:
             est.why = _why_not(side, b0, r2)
         out.append(est)
     return out[0], out[1]
@@ -384,6 +384,18 @@ def _why_not(side: str, b0: float, r2: float) -> str:
                 "EC1 reference torque) to identify I1")
     return (f"not identifiable: the machine-side speed does not follow T − T_L (R² = {r2:.2g}); "
             "check the load_torque sign and channel")
+
+
+def side_force(table: pd.DataFrame, side: str) -> np.ndarray:
+    """The torque (N·m) that accelerates one side's inertia, as the equations of motion use
+    it: ``I2``: T − T_L; ``I1``: T_drive − T with a mapped engine torque, else −T (the
+    governed engine's own torque is the regression's constant and speed term)."""
+    tq = table["torque"].to_numpy(dtype=float)
+    if side == "I2":
+        return tq - table["load_torque"].to_numpy(dtype=float)
+    if "drive_torque" in table.columns:
+        return table["drive_torque"].to_numpy(dtype=float) - tq
+    return -tq
 
 
 def align_speeds(table: pd.DataFrame, skews: dict[str, float]) -> pd.DataFrame:
