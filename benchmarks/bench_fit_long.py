@@ -7,9 +7,10 @@ For every length:
 * ``ptoid fit run.blf --signals run.blf.signals.toml`` and ``ptoid fit run.blf`` (default
   options: model auto) as separate processes, timed from process start to exit (the median
   of ``--repeat`` runs: this machine's speed varies by ±30 % from minute to minute), with
-  the peak RSS of the process (``os.wait4`` rusage, as ``/usr/bin/time -v``) and the peak
-  summed PSS of its process tree (the fit forks candidate workers), each run once first to
-  warm the numba cache; the fitted model, ``k`` and the natural frequency come from
+  the peak RSS of the process (``os.wait4`` rusage, as ``/usr/bin/time -v``) and, from one
+  more run with a 20 ms ``/proc`` sampler (which slows the fit itself, so it is not timed),
+  the peak summed PSS of its process tree (the fit forks candidate workers), each run once
+  first to warm the numba cache; the fitted model, ``k`` and the natural frequency come from
   ``--json``;
 * the same ``--signals`` fit alternated with ``PTOID_OVERLAP=0`` (the recording read before
   the fit's imports instead of beside them, :mod:`pipelines.overlap`) and with
@@ -93,9 +94,17 @@ def _tree_pss_mb(sid: int) -> float:
 
 
 def timed(cmd: list[str], timeout: float, cwd: Path,
-          env: dict[str, str] | None = None) -> Run:
+          env: dict[str, str] | None = None, sample: bool = False) -> Run:
     """Run ``cmd`` (``env``: added to the environment); wall time from the fork, peak RSS
-    from the process's own rusage, peak PSS of its process tree from ``/proc`` samples."""
+    from the process's own rusage and, with ``sample``, the peak PSS of its process tree
+    from ``/proc`` samples every 20 ms.
+
+    The sampling is not free: reading ``smaps_rollup`` walks the page tables of a 500 MB
+    process and holds its memory map lock, 50 times a second, on one of the machine's two
+    cores. It slowed the 10-minute fit by about 1 s (6.2-6.4 s sampled against 5.2-5.4 s
+    alternated without it, 2026-12-24), so the timed runs are not sampled and the tree's
+    memory comes from a separate run (:func:`repeated`).
+    """
     errf = tempfile.TemporaryFile()
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=errf,
@@ -103,7 +112,7 @@ def timed(cmd: list[str], timeout: float, cwd: Path,
     rc: int | None = None
     tree = float("nan")
     while True:
-        m = _tree_pss_mb(p.pid)
+        m = _tree_pss_mb(p.pid) if sample else float("nan")
         if m == m:
             tree = m if tree != tree else max(tree, m)
         pid, status, ru = os.wait4(p.pid, os.WNOHANG)
@@ -124,21 +133,24 @@ def timed(cmd: list[str], timeout: float, cwd: Path,
     return Run(wall, ru.ru_maxrss / 1024.0, rc, tail[-1] if tail else "", tree)
 
 
-def repeated(cmd: list[str], timeout: float, cwd: Path, n: int) -> tuple[Run, list[float]]:
-    """``n`` runs of ``cmd``: the run of median wall time (its memory: the largest of all
-    runs) and every wall time. Stops at the first failure."""
+def repeated(cmd: list[str], timeout: float, cwd: Path, n: int
+             ) -> tuple[Run, list[float], float]:
+    """``n`` unsampled runs of ``cmd`` and one more with the memory sampler
+    (:func:`timed`): the run of median wall time (its memory: the largest RSS of all runs
+    and the sampled run's tree PSS), every unsampled wall time and the sampled run's wall
+    time. Stops at the first failure."""
     runs = []
     for _ in range(max(n, 1)):
         r = timed(cmd, timeout, cwd)
         runs.append(r)
         if r.rc != 0:
-            return r, [x.wall for x in runs]
+            return r, [x.wall for x in runs], float("nan")
+    mem = timed(cmd, timeout, cwd, sample=True)
     walls = sorted(x.wall for x in runs)
     med = sorted(runs, key=lambda x: x.wall)[len(runs) // 2]
-    med.rss_mb = max(x.rss_mb for x in runs)
-    med.tree_mb = max((x.tree_mb for x in runs if x.tree_mb == x.tree_mb),
-                      default=float("nan"))
-    return med, walls
+    med.rss_mb = max([x.rss_mb for x in runs] + [mem.rss_mb])
+    med.tree_mb = mem.tree_mb if mem.rc == 0 else float("nan")
+    return med, walls, mem.wall
 
 
 def fit_summary(path: Path) -> tuple[str, float, float]:
@@ -228,11 +240,12 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 js.unlink(missing_ok=True)
                 cold = warm.wall
-                run, walls = repeated(cmd, args.timeout, rec.parent, args.repeat)
+                run, walls, sampled = repeated(cmd, args.timeout, rec.parent, args.repeat)
                 summ = fit_summary(js)
                 print(f"[{minutes:g} min] fit {label}: {run.wall:.1f} s (median of "
                       f"{len(walls)}: " + ", ".join(f"{w:.1f}" for w in walls) + " s), "
-                      f"RSS {run.rss_mb:.0f} MB, tree PSS {run.tree_mb:.0f} MB, "
+                      f"RSS {run.rss_mb:.0f} MB, tree PSS {run.tree_mb:.0f} MB (from a "
+                      f"separate run with the memory sampler: {sampled:.1f} s), "
                       f"{run.status} (cold run {warm.wall:.1f} s) {run.err if run.rc else ''}",
                       flush=True)
             rows.append((minutes, f"fit {label}", run, summ, cold))
