@@ -20,6 +20,13 @@ Detection (:func:`detect_slip`):
    more than :data:`JUMP_UNITS` = 5 twist-noise units (σ_T/k); otherwise the neighbouring
    segments are merged.
    So a torque peak that merely touches the plateau is not taken for a slip.
+4. A run with :data:`LOCAL_S` of stuck samples on both sides (no other run, no NaN gap
+   there) must also show the jump there: the stuck offset ``(T − c·ẏ)/k − y`` averaged over
+   those samples must move across the run by more than the same tolerance. The offsets of
+   whole stretches also differ by the twist error's wander between them (integrated speed
+   noise, a few mrad over seconds), which the drift spline takes up only later; a true slip
+   moves the twist within the run itself. Runs in a burst (closer than :data:`LOCAL_S`)
+   are judged by step 3 alone.
 
 The slip samples belong to the segment before them. The fitted law is the physical one given
 the detected state (:func:`ident.laws.slip_stick_law`): ``k·(y − s_i) + c·ẏ`` while stuck
@@ -39,6 +46,9 @@ from ident.twist import TwistRecord, true_runs
 #: a slip run is kept when the twist offset jumps across it by more than this many
 #: twist-noise units σ_T/k (σ_T the torque noise SD, N·m; k the stiffness, N·m/rad)
 JUMP_UNITS = 5.0
+
+#: stuck samples either side of a slip run, s, over which its local jump is measured
+LOCAL_S = 0.02
 
 
 @dataclass
@@ -165,6 +175,33 @@ def _fit_stuck(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, n_seg: int,
     return k, c, d, e, off
 
 
+def _local_jumps(rec: TwistRecord, runs: list[tuple[int, int]], k: float, c: float,
+                 d: float, e: float) -> np.ndarray:
+    """The stuck offset's jump across each run, rad, from :data:`LOCAL_S` of samples either
+    side (the stuck law with stiffness ``k``, damping ``c``, drift ``d`` and scale ``e``);
+    NaN where another run or a NaN segment boundary lies within that span."""
+    n = max(2, int(round(LOCAL_S * rec.rate)))
+    out = np.full(len(runs), np.nan)
+    if not runs or k <= 0:
+        return out
+    yy = rec.twist + d * rec.time
+    yyd = rec.twist_rate + d
+    if e and rec.scale_basis is not None and rec.scale_rate is not None:
+        yy = yy + e * rec.scale_basis
+        yyd = yyd + e * rec.scale_rate
+    sg = rec.segment
+    for i, (a, b) in enumerate(runs):
+        lo = runs[i - 1][1] if i else 0
+        hi = runs[i + 1][0] if i + 1 < len(runs) else rec.torque.size
+        if a - n < lo or b + n > hi or sg[a - n] != sg[a - 1] or sg[b] != sg[b + n - 1]:
+            continue
+        pre, post = slice(a - n, a), slice(b, b + n)
+        s0 = np.mean((rec.torque[pre] - c * yyd[pre]) / k - yy[pre])
+        s1 = np.mean((rec.torque[post] - c * yyd[post]) / k - yy[post])
+        out[i] = s1 - s0
+    return out
+
+
 def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
                 drift: float = 0.0, vary_scale: bool = False, min_run: int = 5
                 ) -> tuple[SlipSegmentation, float, float, float, float, np.ndarray]:
@@ -220,12 +257,13 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         if it == 5:
             break
         tol = JUMP_UNITS * sigma / k
+        local = _local_jumps(rec, runs, k, c, d, e if vary_scale else 0.0)
         keep = []
-        for a, b in runs:
+        for (a, b), jl in zip(runs, local, strict=True):
             if b >= tq.size or a == 0:
                 continue
             before, after = seg[a], seg[b] if b < tq.size else seg[a]
-            if abs(off[after] - off[before]) > tol:
+            if abs(off[after] - off[before]) > tol and not abs(jl) <= tol:
                 keep.append((a, b))
         if keep == runs:
             break

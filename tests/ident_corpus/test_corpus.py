@@ -487,10 +487,12 @@ def test_the_slip_fits_spline_moves_with_its_stuck_offsets():
 
 def test_a_slip_fit_that_loses_on_bic_says_it_fits_better():
     """Draw 1 of slip-02's sensor chain (the README's example of the selection table): the
-    slip fit's residual is 23 % below the linear shaft's, but its 25 extra parameters (the
-    detected slips' offsets) lose by 36.3 on the effective sample size; the table says
+    slip fit's residual is 21 % below the linear shaft's, but its 18 extra parameters (the
+    detected slips' offsets) lose by 9.2 on the effective sample size; the table says
     both. (Draw 2 was the example until the speeds were blended with their equations of
-    motion, ident.fusion: it now selects the slip clutch.)"""
+    motion, ident.fusion: it now selects the slip clutch. Before the local jump test of
+    the slip detection, ident.slip_segments.LOCAL_S, this draw's slip fit had 25 extra
+    parameters and lost by 36.3 with a residual 23 % lower.)"""
     import ident
 
     from .redraw import draw_table
@@ -500,11 +502,21 @@ def test_a_slip_fit_that_loses_on_bic_says_it_fits_better():
     assert res.model == "linear", res.model
     why = next(c["why"] for c in res.candidates if c["model"] == "slip")
     m = re.fullmatch(r"BIC higher by ([0-9.]+) than linear, though its residual sum of "
-                     r"squares is ([0-9.]+) % lower: its 25 extra parameters cost more than "
+                     r"squares is ([0-9.]+) % lower: its 18 extra parameters cost more than "
                      r"that on the record's effective sample size", why)
     assert m is not None, why
-    assert float(m.group(1)) == pytest.approx(36.3, abs=0.05), why   # as the README quotes
-    assert float(m.group(2)) == pytest.approx(23, abs=0.5), why
+    assert float(m.group(1)) == pytest.approx(9.2, abs=0.05), why   # as the README quotes
+    assert float(m.group(2)) == pytest.approx(21, abs=0.5), why
+
+
+def test_torque_peaks_on_a_wandering_twist_are_not_slips():
+    """Draw 103 of three-as-two-02's sensor chain (a shaft that never slips): its three
+    highest torque peaks touch the plateau finder's level, and the stuck offsets of the
+    stretches either side differ by 2.2-3.1 mrad, over the 1.3 mrad jump tolerance, from
+    the twist error's wander alone; the slip clutch won by 10.6. Measured over 20 ms either
+    side of each run (ident.slip_segments.LOCAL_S) the jumps are below 0.4 mrad, so there is
+    no slip and the linear shaft is selected."""
+    _auto_draw("three-as-two-02", 103, "linear")
 
 
 def test_blend_speeds_false_uses_the_channels_as_logged(corpus_dir, fits, truths):
