@@ -50,8 +50,9 @@ def test_the_local_jump_sees_a_slip_and_not_the_wander_between_stretches():
     # stuck law T = k·(y − s) + c·ẏ. A true slip (at 5 s) moves the twist by 5 mrad within
     # its 20 ms run while the torque is flat; a torque peak touching the plateau (at 12 s)
     # moves nothing there, but the twist error wanders by 3 mrad over the 6 s after it,
-    # which whole stretches' offsets would read as a jump. The local jump is the first's
-    # 5 mrad and about 0 for the second (a 3 mrad/6 s wander moves 0.02 mrad in 40 ms)
+    # which whole stretches' offsets would read as a jump. The local jump of the offset
+    # (T − c·ẏ)/k − y is −5 mrad for the first (the twist ran on by the slip) and about 0
+    # for the second (a 3 mrad/6 s wander moves at most 0.02 mrad in 40 ms)
     from ident.slip_segments import LOCAL_S, _local_jumps
 
     rate, k, c = 1000.0, 5000.0, 30.0
@@ -65,7 +66,7 @@ def test_the_local_jump_sees_a_slip_and_not_the_wander_between_stretches():
     rec = _record(y, torque, rate)
     runs = [(5000, 5020), (12000, 12020), (12030, 12040)]   # the last two: a burst
     got = _local_jumps(rec, runs, k, c, 0.0, 0.0)
-    assert got[0] == pytest.approx(-0.005, abs=2e-4)   # the offset s moves by +5 mrad: −y
+    assert got[0] == pytest.approx(-0.005, abs=2e-4)
     assert np.isnan(got[1]) and np.isnan(got[2])        # within LOCAL_S of each other
     got = _local_jumps(rec, runs[:2], k, c, 0.0, 0.0)
     assert abs(got[1]) < 5e-5                           # the wander: 0.02 mrad
