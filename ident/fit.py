@@ -269,7 +269,6 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
     rate = validate_signal_table(table, required=("torque",), source="fit")
     notes: list[str] = []
     inert: tuple[InertiaEstimate, InertiaEstimate] | None = None
-    logged = table  # the speeds as logged (aligned), for the data-based estimates
     with_speeds = {"speed_in", "speed_out"} <= set(table.columns)
     t_in = time.perf_counter()
     if estimator != "dynamic" and with_speeds:
@@ -296,18 +295,18 @@ def fit(table: pd.DataFrame, model: str = "auto", *, estimator: Estimator = "aut
             notes.append("skew corrected: " + ", ".join(
                 f"{ch} {1e3 * d:+.2f} ms" for ch, d in shifts.items())
                 + " (positive: the speed arrived late against the torque)")
-        logged = table
-        if blend_speeds:
-            from ident.fusion import complete_speeds
+    logged = table  # the speeds as logged (aligned), for the data-based estimates
+    if blend_speeds and inert is not None:
+        from ident.fusion import complete_speeds
 
-            table, comp = complete_speeds(table, rate, inert)
-            used = [c for c in comp if c.applied]
-            if used:
-                notes.append(
-                    "speeds blended with their sides' equations of motion (the fitted "
-                    "inertias and the measured torques) above the frequency where the "
-                    "equation's error falls below the channel's: " + ", ".join(
-                        f"{c.channel} above {c.crossover_hz:.3g} Hz" for c in used))
+        table, comp = complete_speeds(table, rate, inert)
+        used = [c for c in comp if c.applied]
+        if used:
+            notes.append(
+                "speeds blended with their sides' equations of motion (the fitted "
+                "inertias and the measured torques) above the frequency where the "
+                "equation's error falls below the channel's: " + ", ".join(
+                    f"{c.channel} above {c.crossover_hz:.3g} Hz" for c in used))
     if drift_tau == "auto":
         psd0 = (sum(e.extra.get("noise_psd0", np.nan) for e in inert)
                 if inert is not None else np.nan)

@@ -168,11 +168,20 @@ def _fit_stuck(rec: TwistRecord, seg: np.ndarray, stuck: np.ndarray, n_seg: int,
     k, c = float(x[0]), float(x[1])
     d = float(x[2]) / k if vary_drift else drift
     e = float(x[-1]) / k if basis is not None else 0.0
-    yy = rec.twist + d * rec.time + (0.0 if basis is None else e * basis)
-    yyd = rec.twist_rate + d + (0.0 if rec.scale_rate is None or basis is None
-                                else e * rec.scale_rate)
+    yy, yyd = _stuck_twist(rec, d, e)
     off = segment_offsets(rec.torque, yy, yyd, seg, stuck, k, c, n_seg)
     return k, c, d, e, off
+
+
+def _stuck_twist(rec: TwistRecord, d: float, e: float) -> tuple[np.ndarray, np.ndarray]:
+    """The twist (rad) and its rate (rad/s) the stuck law sees: the record's with the drift
+    ``d`` (rad/s) and the speed-scale term ``e`` (its basis, where the record has one)."""
+    yy = rec.twist + d * rec.time
+    yyd = rec.twist_rate + d
+    if e and rec.scale_basis is not None and rec.scale_rate is not None:
+        yy = yy + e * rec.scale_basis
+        yyd = yyd + e * rec.scale_rate
+    return yy, yyd
 
 
 def _local_jumps(rec: TwistRecord, runs: list[tuple[int, int]], k: float, c: float,
@@ -184,11 +193,7 @@ def _local_jumps(rec: TwistRecord, runs: list[tuple[int, int]], k: float, c: flo
     out = np.full(len(runs), np.nan)
     if not runs or k <= 0:
         return out
-    yy = rec.twist + d * rec.time
-    yyd = rec.twist_rate + d
-    if e and rec.scale_basis is not None and rec.scale_rate is not None:
-        yy = yy + e * rec.scale_basis
-        yyd = yyd + e * rec.scale_rate
+    yy, yyd = _stuck_twist(rec, d, e)
     sg = rec.segment
     for i, (a, b) in enumerate(runs):
         lo = runs[i - 1][1] if i else 0
@@ -257,7 +262,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         if it == 5:
             break
         tol = JUMP_UNITS * sigma / k
-        local = _local_jumps(rec, runs, k, c, d, e if vary_scale else 0.0)
+        local = _local_jumps(rec, runs, k, c, d, e)
         keep = []
         for (a, b), jl in zip(runs, local, strict=True):
             if b >= tq.size or a == 0:
@@ -273,11 +278,7 @@ def detect_slip(rec: TwistRecord, sigma: float, *, vary_drift: bool = True,
         # the start, samples whose stuck law (the segment's offset) stays below the plateau
         # (the torque still rising onto it); at the end, samples that fell more than 2σ below
         # it (re-stuck, the torque leaving the plateau) — they would bias T_s low
-        yy = rec.twist + d * rec.time
-        yyd = rec.twist_rate + d
-        if vary_scale and rec.scale_basis is not None and rec.scale_rate is not None:
-            yy = yy + e * rec.scale_basis
-            yyd = yyd + e * rec.scale_rate
+        yy, yyd = _stuck_twist(rec, d, e)
         lvl = float(np.median(np.abs(tq[slipping])))
         trimmed = []
         for a, b in runs:

@@ -148,6 +148,15 @@ def _index(name: str) -> int:
     return [c.name for c in CASES].index(name)
 
 
+def _corpus_table(corpus_dir, name: str):
+    """The signal table of committed case ``name``, ingested with its channel map."""
+    from pipelines.recordings.ingest import ingest
+
+    case = next(c for c in CASES if c.name == name)
+    f = Path(corpus_dir) / f"{name}.{case.fmt}"
+    return ingest(f, Path(f"{f}.signals.toml")).table
+
+
 def _auto_draw(name: str, seed: int, model: str) -> dict:
     """Draw ``seed`` of case ``name``'s sensor chain (:func:`.redraw.run_seed`), fitted with
     auto selection: asserts that ``model`` is selected with k within 1 % and c within 5 %
@@ -251,12 +260,9 @@ def test_a_zero_offset_moves_k_but_not_the_operating_stiffness(corpus_dir, fits,
     moves by the stated sensitivity (−1.8 % → within 1 %), the operating stiffness by
     less than a tenth of its standard error."""
     import ident
-    from pipelines.recordings.ingest import ingest
 
     name = "hardening-03"
-    case = next(c for c in CASES if c.name == name)
-    f = Path(corpus_dir) / f"{name}.{case.fmt}"
-    table = ingest(f, Path(f"{f}.signals.toml")).table
+    table = _corpus_table(corpus_dir, name)
     b = truths[name]["sensors"]["torque_offsets_Nm"]["shaft"]
     table["torque"] -= b
     res = ident.fit(table, model="hardening")
@@ -274,12 +280,9 @@ def test_forced_hardening_escapes_the_soft_minimum(corpus_dir, fits):
     stops in a soft local minimum (k ≈ 1300 ± 13000 N·m/rad before the rescue ran for a
     forced model too); forced, it must reach the auto fit's k."""
     import ident
-    from pipelines.recordings.ingest import ingest
 
     name = "hardening-02"
-    case = next(c for c in CASES if c.name == name)
-    f = Path(corpus_dir) / f"{name}.{case.fmt}"
-    res = ident.fit(ingest(f, Path(f"{f}.signals.toml")).table, model="hardening")
+    res = ident.fit(_corpus_table(corpus_dir, name), model="hardening")
     auto = fits[name]["parameters"]["k"]["value"]
     assert fits[name]["model"] == "hardening"
     assert res.parameters["k"].value == pytest.approx(auto, rel=1e-3)
@@ -524,12 +527,9 @@ def test_blend_speeds_false_uses_the_channels_as_logged(corpus_dir, fits, truths
     channels as logged: on three-as-two-01 that is the fit before ident.fusion (k −1.77 %,
     outside its interval); the default blends both channels and says so (k −1.22 %)."""
     import ident
-    from pipelines.recordings.ingest import ingest
 
     name = "three-as-two-01"
-    case = next(c for c in CASES if c.name == name)
-    f = Path(corpus_dir) / f"{name}.{case.fmt}"
-    res = ident.fit(ingest(f, Path(f"{f}.signals.toml")).table, blend_speeds=False)
+    res = ident.fit(_corpus_table(corpus_dir, name), blend_speeds=False)
     k_true = truths[name]["parameters"]["k"]
     assert res.parameters["k"].value / k_true - 1 == pytest.approx(-0.0177, abs=5e-4)
     assert not any(n.startswith("speeds blended") for n in res.notes)
